@@ -1,0 +1,39 @@
+"""Shared fixtures: the real data snippets in ``../shared/data`` and tiny configs."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = Path(os.environ.get("VO_SHARED_DATA", REPO.parent / "shared" / "data"))
+
+
+def _shared(sub: str) -> Path:
+    path = SHARED_DATA / sub
+    if not path.exists():
+        pytest.skip(
+            f"real data snippet {path} is absent (set VO_SHARED_DATA to the folder holding "
+            "kitti_mini/, tum_mini/ and trajectories/ to run this test)"
+        )
+    return path
+
+
+@pytest.fixture(scope="session")
+def kitti_mini() -> Path:
+    """``kitti_mini`` root: sequences 07 (160 frames, times.txt) and 01 (51, no times.txt)."""
+    return _shared("kitti_mini")
+
+
+@pytest.fixture(scope="session")
+def tum_mini() -> Path:
+    """``tum_mini`` root holding ``rgbd_dataset_freiburg3_long_office_household``."""
+    return _shared("tum_mini")
+
+
+@pytest.fixture(scope="session")
+def trajectories() -> Path:
+    """``trajectories`` folder with ``kitti/`` (KITTI 00 gt and ORB) and ``tum/`` (fr1/xyz)."""
+    return _shared("trajectories")

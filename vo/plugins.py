@@ -1,0 +1,18 @@
+"""``python -m vo.plugins``: print every registry and its plugins with their descriptions."""
+
+from __future__ import annotations
+
+from vo.registry import REGISTRIES
+
+
+def describe() -> str:
+    """Every registry with each plugin's name and one-line description, as text."""
+    lines: list[str] = []
+    for group, registry in REGISTRIES.items():
+        lines.append(f"{group} ({registry.kind}):")
+        lines.extend(f"  {p.name:<18} {p.description}" for p in registry)
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(describe())

@@ -1,0 +1,167 @@
+"""Reading and writing trajectories in the KITTI and TUM text formats, with strict checks.
+
+KITTI: one row per frame, 12 numbers, the row-major 3x4 camera-to-world matrix.
+TUM: ``timestamp tx ty tz qx qy qz qw`` per row, ``#`` comments allowed.
+Every parse error names the file, the 1-based line, the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from vo.errors import DataError
+
+ORTHONORMAL_TOL = 1e-3
+"""Largest accepted ``max|R^T R - I|`` and ``|det R - 1|`` for a pose-file rotation."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Poses with optional timestamps.
+
+    Attributes:
+        poses: ``(N, 4, 4)`` float64 camera-to-world matrices.
+        stamps: ``(N,)`` float64 seconds, or ``None`` for KITTI files.
+    """
+
+    poses: np.ndarray
+    stamps: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.poses.shape[0])
+
+
+def _numbers(path: Path, lineno: int, line: str, count: int) -> list[float]:
+    fields = line.split()
+    if len(fields) != count:
+        raise DataError(path, f"expected {count} numbers, found {len(fields)}: {line!r}", lineno)
+    values: list[float] = []
+    for field in fields:
+        try:
+            value = float(field)
+        except ValueError:
+            raise DataError(path, f"non-numeric value {field!r} (expected a number)", lineno) from None
+        if not math.isfinite(value):
+            raise DataError(path, f"non-finite value {field!r} (expected a finite number)", lineno)
+        values.append(value)
+    return values
+
+
+def check_rotation(path: Path, lineno: int, rotation: np.ndarray) -> None:
+    """Raise `DataError` unless ``rotation`` (3x3) is orthonormal with determinant +1."""
+    ortho = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
+    det = float(np.linalg.det(rotation))
+    if ortho > ORTHONORMAL_TOL or abs(det - 1.0) > ORTHONORMAL_TOL:
+        raise DataError(
+            path,
+            f"rotation is not orthonormal (max|R^T R - I| = {ortho:.3g}, det = {det:.6g}; "
+            f"expected both within {ORTHONORMAL_TOL} of a rotation)",
+            lineno,
+        )
+
+
+def _read_lines(path: Path) -> list[tuple[int, str]]:
+    if not path.is_file():
+        raise DataError(path, "file not found")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        raise DataError(path, f"cannot read: {err}") from err
+    return [
+        (n, s.strip())
+        for n, s in enumerate(text.splitlines(), start=1)
+        if s.strip() and not s.lstrip().startswith("#")
+    ]
+
+
+def read_kitti_poses(path: str | Path) -> Trajectory:
+    """Read a KITTI pose file: ``(N, 4, 4)`` float64 camera-to-world poses."""
+    path = Path(path)
+    rows = [_numbers(path, n, line, 12) for n, line in _read_lines(path)]
+    if not rows:
+        raise DataError(path, "no poses (expected one row of 12 numbers per frame)")
+    poses = np.tile(np.eye(4), (len(rows), 1, 1))
+    poses[:, :3, :] = np.asarray(rows, dtype=np.float64).reshape(-1, 3, 4)
+    for (n, _), pose in zip(_read_lines(path), poses, strict=True):
+        check_rotation(path, n, pose[:3, :3])
+    return Trajectory(poses)
+
+
+def read_tum_trajectory(path: str | Path) -> Trajectory:
+    """Read a TUM trajectory (``t tx ty tz qx qy qz qw``); timestamps must increase."""
+    path = Path(path)
+    lines = _read_lines(path)
+    rows = np.asarray([_numbers(path, n, line, 8) for n, line in lines], dtype=np.float64)
+    if rows.size == 0:
+        raise DataError(path, "no poses (expected rows of 't tx ty tz qx qy qz qw')")
+    norms = np.linalg.norm(rows[:, 4:], axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > ORTHONORMAL_TOL)
+    if bad.size:
+        raise DataError(
+            path,
+            f"quaternion norm {norms[bad[0]]:.6g} (expected a unit quaternion qx qy qz qw)",
+            lines[bad[0]][0],
+        )
+    steps = np.diff(rows[:, 0])
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise DataError(
+            path,
+            f"timestamp {rows[k, 0]!r} does not increase (previous {rows[k - 1, 0]!r})",
+            lines[k][0],
+        )
+    poses = np.tile(np.eye(4), (rows.shape[0], 1, 1))
+    poses[:, :3, :3] = Rotation.from_quat(rows[:, 4:]).as_matrix()
+    poses[:, :3, 3] = rows[:, 1:4]
+    return Trajectory(poses, rows[:, 0].copy())
+
+
+def read_trajectory(path: str | Path, fmt: str) -> Trajectory:
+    """Read ``path`` as ``fmt`` (``"kitti"`` or ``"tum"``)."""
+    if fmt == "kitti":
+        return read_kitti_poses(path)
+    if fmt == "tum":
+        return read_tum_trajectory(path)
+    raise ValueError(f"unknown trajectory format {fmt!r}; expected 'kitti' or 'tum'")
+
+
+def _atomic_write(path: Path, text: str, overwrite: bool) -> None:
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; refusing to overwrite an earlier result")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_kitti_poses(path: str | Path, poses: np.ndarray, overwrite: bool = False) -> None:
+    """Write ``(N, 4, 4)`` poses as a KITTI file, atomically (never half-written)."""
+    poses = np.asarray(poses, dtype=np.float64)
+    rows = poses[:, :3, :].reshape(-1, 12)
+    text = "".join(" ".join(f"{v:.9e}" for v in row) + "\n" for row in rows)
+    _atomic_write(Path(path), text, overwrite)
+
+
+def write_tum_trajectory(
+    path: str | Path, stamps: np.ndarray, poses: np.ndarray, overwrite: bool = False
+) -> None:
+    """Write ``(N,)`` stamps and ``(N, 4, 4)`` poses as a TUM file, atomically."""
+    poses = np.asarray(poses, dtype=np.float64)
+    quats = Rotation.from_matrix(poses[:, :3, :3]).as_quat()
+    text = "".join(
+        f"{t:.6f} " + " ".join(f"{v:.9f}" for v in (*p[:3, 3], *q)) + "\n"
+        for t, p, q in zip(np.asarray(stamps, dtype=np.float64), poses, quats, strict=True)
+    )
+    _atomic_write(Path(path), text, overwrite)
