@@ -19,8 +19,15 @@ class DataError(VOError, ValueError):
     def __init__(self, path: str | Path, message: str, line: int | None = None) -> None:
         self.path = Path(path)
         self.line = line
+        self.message = message
         where = f"{self.path}:{line}" if line is not None else f"{self.path}"
         super().__init__(f"{where}: {message}")
+
+    def __reduce__(self) -> tuple[type[DataError], tuple[Path, str, int | None]]:
+        # DataLoader workers pickle exceptions back to the main process; without this the
+        # three-argument constructor cannot be rebuilt and the error arrives as a bare
+        # RuntimeError.
+        return (DataError, (self.path, self.message, self.line))
 
 
 class ConfigError(VOError, ValueError):

@@ -8,8 +8,6 @@ Every parse error names the file, the 1-based line, the value and what was expec
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +15,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from vo.errors import DataError
+from vo.files import atomic_write_text
 
 ORTHONORMAL_TOL = 1e-3
 """Largest accepted ``max|R^T R - I|`` and ``|det R - 1|`` for a pose-file rotation."""
@@ -38,7 +37,9 @@ class Trajectory:
         return int(self.poses.shape[0])
 
 
-def _numbers(path: Path, lineno: int, line: str, count: int) -> list[float]:
+def parse_numbers(path: Path, lineno: int, line: str, count: int) -> list[float]:
+    """Exactly ``count`` finite numbers from ``line`` (line ``lineno`` of ``path``), or
+    `DataError` naming the file, the line and the offending field."""
     fields = line.split()
     if len(fields) != count:
         raise DataError(path, f"expected {count} numbers, found {len(fields)}: {line!r}", lineno)
@@ -47,7 +48,9 @@ def _numbers(path: Path, lineno: int, line: str, count: int) -> list[float]:
         try:
             value = float(field)
         except ValueError:
-            raise DataError(path, f"non-numeric value {field!r} (expected a number)", lineno) from None
+            raise DataError(
+                path, f"non-numeric value {field!r} (expected a number)", lineno
+            ) from None
         if not math.isfinite(value):
             raise DataError(path, f"non-finite value {field!r} (expected a finite number)", lineno)
         values.append(value)
@@ -67,7 +70,8 @@ def check_rotation(path: Path, lineno: int, rotation: np.ndarray) -> None:
         )
 
 
-def _read_lines(path: Path) -> list[tuple[int, str]]:
+def data_lines(path: Path) -> list[tuple[int, str]]:
+    """``(1-based line number, stripped text)`` of the non-empty, non-``#`` lines of ``path``."""
     if not path.is_file():
         raise DataError(path, "file not found")
     try:
@@ -84,12 +88,13 @@ def _read_lines(path: Path) -> list[tuple[int, str]]:
 def read_kitti_poses(path: str | Path) -> Trajectory:
     """Read a KITTI pose file: ``(N, 4, 4)`` float64 camera-to-world poses."""
     path = Path(path)
-    rows = [_numbers(path, n, line, 12) for n, line in _read_lines(path)]
+    lines = data_lines(path)
+    rows = [parse_numbers(path, n, line, 12) for n, line in lines]
     if not rows:
         raise DataError(path, "no poses (expected one row of 12 numbers per frame)")
     poses = np.tile(np.eye(4), (len(rows), 1, 1))
     poses[:, :3, :] = np.asarray(rows, dtype=np.float64).reshape(-1, 3, 4)
-    for (n, _), pose in zip(_read_lines(path), poses, strict=True):
+    for (n, _), pose in zip(lines, poses, strict=True):
         check_rotation(path, n, pose[:3, :3])
     return Trajectory(poses)
 
@@ -97,8 +102,8 @@ def read_kitti_poses(path: str | Path) -> Trajectory:
 def read_tum_trajectory(path: str | Path) -> Trajectory:
     """Read a TUM trajectory (``t tx ty tz qx qy qz qw``); timestamps must increase."""
     path = Path(path)
-    lines = _read_lines(path)
-    rows = np.asarray([_numbers(path, n, line, 8) for n, line in lines], dtype=np.float64)
+    lines = data_lines(path)
+    rows = np.asarray([parse_numbers(path, n, line, 8) for n, line in lines], dtype=np.float64)
     if rows.size == 0:
         raise DataError(path, "no poses (expected rows of 't tx ty tz qx qy qz qw')")
     norms = np.linalg.norm(rows[:, 4:], axis=1)
@@ -114,7 +119,8 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise DataError(
             path,
-            f"timestamp {rows[k, 0]!r} does not increase (previous {rows[k - 1, 0]!r})",
+            f"timestamp {float(rows[k, 0])!r} does not increase "
+            f"(previous {float(rows[k - 1, 0])!r})",
             lines[k][0],
         )
     poses = np.tile(np.eye(4), (rows.shape[0], 1, 1))
@@ -132,26 +138,12 @@ def read_trajectory(path: str | Path, fmt: str) -> Trajectory:
     raise ValueError(f"unknown trajectory format {fmt!r}; expected 'kitti' or 'tum'")
 
 
-def _atomic_write(path: Path, text: str, overwrite: bool) -> None:
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; refusing to overwrite an earlier result")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_kitti_poses(path: str | Path, poses: np.ndarray, overwrite: bool = False) -> None:
     """Write ``(N, 4, 4)`` poses as a KITTI file, atomically (never half-written)."""
     poses = np.asarray(poses, dtype=np.float64)
     rows = poses[:, :3, :].reshape(-1, 12)
     text = "".join(" ".join(f"{v:.9e}" for v in row) + "\n" for row in rows)
-    _atomic_write(Path(path), text, overwrite)
+    atomic_write_text(path, text, overwrite)
 
 
 def write_tum_trajectory(
@@ -164,4 +156,4 @@ def write_tum_trajectory(
         f"{t:.6f} " + " ".join(f"{v:.9f}" for v in (*p[:3, 3], *q)) + "\n"
         for t, p, q in zip(np.asarray(stamps, dtype=np.float64), poses, quats, strict=True)
     )
-    _atomic_write(Path(path), text, overwrite)
+    atomic_write_text(path, text, overwrite)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import inspect
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
@@ -91,10 +92,17 @@ class Registry(Generic[T]):
             raise ConfigError(f"a {self.kind} config needs a 'name' key; got keys {sorted(cfg)}")
         kwargs = {k: v for k, v in cfg.items() if k != "name"}
         plugin = self.get(str(cfg["name"]))
+        # Check the keys against the signature instead of catching TypeError from the call,
+        # which would also turn bugs inside the plugin into "bad arguments".
+        signature = inspect.signature(plugin.factory)
         try:
-            return plugin.factory(**kwargs, **extra)
+            signature.bind(**kwargs, **extra)
         except TypeError as err:
-            raise ConfigError(f"{self.kind} {plugin.name!r}: bad arguments {kwargs}: {err}") from err
+            accepted = [p for p in signature.parameters if p not in extra]
+            raise ConfigError(
+                f"{self.kind} {plugin.name!r}: bad arguments {kwargs}: {err}; it accepts {accepted}"
+            ) from err
+        return plugin.factory(**kwargs, **extra)
 
 
 ENCODERS: Registry[Any] = Registry("encoder", ("vo.models.encoders",))

@@ -1,0 +1,84 @@
+# Synthetic sequences (data=synthetic, the embedded default): procedurally rendered
+# scenes with exact poses, generated on first use under `root` by vo.data.synthetic and
+# then read by the real KITTI (street, car motion) or TUM (room, hand-held) loader.
+# Dataset plugin (vo.registry.DATASETS) that generates and reads the sequences.
+name: synthetic
+# The generated dataset's folder, named by its parameters: generated on first use and
+# reused by later runs with the same parameters.
+root: ${paths.cache_dir}/synthetic/${.layout}_n${.sequences}_f${.frames}_s${.seed}_${.render_width}x${.render_height}
+# kitti: street scenes with car-like motion; tum: rooms with hand-held 6-DoF motion.
+layout: kitti
+# Number of generated sequences (first use renders about 40 frames/s at 384x128 on 2 cores).
+sequences: 8
+# Frames per generated sequence (10 Hz street, 30 Hz room).
+frames: 200
+# Seed of the generator: the same seed and sizes give the same images and poses.
+seed: 0
+# Rendered image height in pixels: the network input height, so nothing is resampled.
+render_height: ${.height}
+# Rendered image width in pixels.
+render_width: ${.width}
+# The last held_out generated sequences are validated and tested on; the rest train.
+held_out: 2
+# Splits: null takes them from held_out (names follow data.sequences).
+train_sequences: null
+# Validation sequences (null: the last held_out ones).
+val_sequences: null
+# Test sequences (null: the same held-out ones).
+test_sequences: null
+# Frames per window.
+seq_len: 11
+# Take every stride-th frame.
+stride: 1
+# Network input height in pixels (small so that the default trains on a CPU).
+height: 128
+# Network input width in pixels.
+width: 384
+# Training windows per batch.
+batch_size: 4
+# Evaluation windows per batch (1 when a model carries its state across windows).
+eval_batch_size: 4
+# DataLoader worker processes (0 loads in the training process).
+num_workers: 2
+# Page-locked host memory for faster copies to the GPU (only used when CUDA is available).
+pin_memory: true
+# Keep workers alive between epochs (only used when num_workers > 0).
+persistent_workers: true
+# Training windows start every train_step frames (1: at every frame) ...
+train_step: 1
+# ... and with random_offset each start is drawn anew within its step at every access.
+random_offset: false
+# Training-only augmentation (the paper uses none).
+augment:
+  # Probability that a window is time-reversed (a valid window with inverted motion).
+  reverse_prob: 0.0
+  # Probability that a window gets photometric jitter (one draw for all its frames).
+  jitter_prob: 0.0
+  # Brightness factor uniform in [1 - v, 1 + v].
+  brightness: 0.2
+  # Contrast factor (blend with the mean grey level) uniform in [1 - v, 1 + v].
+  contrast: 0.2
+  # Saturation factor (blend with the grey image) uniform in [1 - v, 1 + v].
+  saturation: 0.2
+# Decoded-frame cache: resized uint8 frames stored once per (sequence, camera, size) as a
+# .npy memory map and reused across epochs and runs (0.15 MB a frame at 384x128).
+cache:
+  # Use it (off: decode the PNGs at every access).
+  enabled: false
+  # Where the cache files live.
+  dir: ${paths.cache_dir}/frames
+# Images reach the model as (x / 255 - mean) / std: per-channel RGB mean (FlowNetS's).
+mean: [0.45, 0.432, 0.411]
+# Per-channel RGB standard deviation (FlowNetS uses 1).
+std: [1.0, 1.0, 1.0]
+# The street sequences move like KITTI's: per frame, 0.5-1.2 m (median by sequence;
+# KITTI 00: 0.85 m) and 0.002-0.005 rad (KITTI 00: 0.006 rad), translation/rotation ratio
+# 60-220 (KITTI 00: 62). So KITTI's k and memory thresholds fit them as they are: one
+# slot per ~frame of driving, fewer when stopped. For layout=tum (rooms: 0.007-0.009 m and
+# 0.008-0.009 rad per frame, like TUM RGB-D) use TUM's k = 1 and 0.01 rad / 0.01 m.
+# Rotation weight k of the loss (KITTI's 100; see above).
+k: 100.0
+# Rotation threshold of the parallax memory policy in radians (KITTI's 0.005).
+theta_rot: 0.005
+# Translation threshold of the parallax memory policy in metres (KITTI's 0.6).
+theta_trans: 0.6

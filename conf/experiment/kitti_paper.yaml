@@ -1,0 +1,28 @@
+# @package _global_
+# The paper's KITTI setting (Section 4.1): 11-frame windows of 1280x384 left colour images,
+# sequences 00, 02, 08, 09 for training and 03-07, 10 for testing, full-width FlowNetS
+# (pretrained on FlyingChairs: pass model.encoder.pretrained=/path/to/flownets.pth.tar),
+# Adam (0.9, 0.99), weight decay 4e-4, lr 1e-4 halved every 60k steps, batch 4, 150k steps.
+# python -m vo.train +experiment=kitti_paper data.root=/data/kitti/odometry/dataset
+defaults:
+  - override /data: kitti
+  - override /trainer: gpu
+experiment: kitti_paper
+data:
+  seq_len: 11
+  height: 384
+  width: 1280
+  batch_size: 4
+model:
+  encoder:
+    width: 1.0
+optim:
+  lr: 1.0e-4
+  step_size: 60000
+  gamma: 0.5
+trainer:
+  max_steps: 150000
+  val_check_interval: 5000
+callbacks:
+  checkpoint:
+    every_n_train_steps: 1000

@@ -1,0 +1,26 @@
+# @package _global_
+# The paper's TUM RGB-D setting (Section 4.1 and the supplementary material): 11-frame
+# windows, k = 1, memory thresholds 0.01 rad / 0.01 m (set by data=tum), the 19 training
+# and 10 test sequences of the supplementary tables (data.train_sequences / test_sequences
+# in conf/data/tum.yaml), full-width FlowNetS, the same optimiser schedule as KITTI.
+# python -m vo.train +experiment=tum_paper data.root=/data/tum
+defaults:
+  - override /data: tum
+  - override /trainer: gpu
+experiment: tum_paper
+data:
+  seq_len: 11
+  batch_size: 4
+model:
+  encoder:
+    width: 1.0
+optim:
+  lr: 1.0e-4
+  step_size: 60000
+  gamma: 0.5
+trainer:
+  max_steps: 150000
+  val_check_interval: 5000
+callbacks:
+  checkpoint:
+    every_n_train_steps: 1000

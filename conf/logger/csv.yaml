@@ -1,0 +1,3 @@
+# Plain CSV metrics under <run dir>/csv/metrics.csv (no figures).
+csv:
+  save_dir: ${paths.output_dir}/csv

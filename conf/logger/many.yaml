@@ -1,0 +1,5 @@
+# TensorBoard, CSV and wandb at once (or pick any set with `logger=[tensorboard,wandb]`).
+defaults:
+  - tensorboard
+  - csv
+  - wandb

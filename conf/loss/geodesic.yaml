@@ -1,0 +1,4 @@
+# The paper's loss with rotation errors measured as the geodesic angle of R_pred^T R_true.
+name: geodesic
+# Rotation weight k (KITTI 100, TUM 1), from the data config.
+k: ${data.k}

@@ -1,0 +1,44 @@
+# Training entry point: `python -m vo.train [overrides]`.
+# With no overrides this is the embedded default: a small full model (tracking, memory,
+# refining with spatial-temporal attention) trained on generated synthetic street
+# sequences on CPU in a few minutes. The paper's settings are `+experiment=kitti_paper`.
+defaults:
+  - data: synthetic
+  - model: beyond_tracking
+  # Which of the paper's four model variants (full, tracking, temp, spat); sets model groups.
+  - variant: full
+  - loss: paper
+  - optim: adam
+  - trainer: default
+  - logger: tensorboard
+  - callbacks: default
+  - paths: default
+  - hydra: default
+  - _self_
+
+# Names the output folder (<paths.output_root>/<task_name>/...) and the run in dashboards.
+task_name: train
+# Seed for python, numpy and torch (and dataloader workers); same seed + config = same run.
+seed: 42
+# Resume: a checkpoint path, or `last` for <run dir>/checkpoints/last.ckpt (rerun with the
+# same `hydra.run.dir=` as the interrupted run). null starts fresh.
+ckpt_path: null
+# Free-form tags attached to the run in dashboards (the experiment name is added).
+tags: []
+# Name of the experiment file in use; experiment files set it, dashboards group by it.
+experiment: default
+# What to do when the loss of a batch is NaN or infinite: `raise` stops the run naming the
+# step, sequences and frames of the batch; `skip` drops that batch (counted and logged).
+nonfinite_loss: raise
+# Validate whole held-out sequences after training and print model vs constant-velocity
+# baseline drift/ATE; the numbers are also written to <run dir>/results.json.
+report: true
+
+# The embedded default is small enough for 2 CPU cores: FlowNetS at a quarter of its
+# channels. The paper's full width is `model.encoder.width=1.0` (see kitti_paper).
+model:
+  encoder:
+    width: 0.25
+optim:
+  lr: 5.0e-4
+  step_size: 1500

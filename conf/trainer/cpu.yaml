@@ -1,0 +1,4 @@
+# Force the CPU even when a GPU is visible.
+defaults:
+  - default
+accelerator: cpu

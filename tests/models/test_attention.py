@@ -1,0 +1,169 @@
+"""Attention: masked weights, by-hand cosine softmaxes, permutation, averaging, magnitudes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from vo.models.attention import channel_weights, masked_softmax
+from vo.registry import ATTENTIONS
+
+B, N, C, H, W = 3, 5, 4, 3, 2
+
+
+def inputs(seed: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    guide = torch.randn(B, C, H, W, generator=g, dtype=torch.float64)
+    slots = torch.randn(B, N, C, H, W, generator=g, dtype=torch.float64)
+    # Valid slots are a suffix in the buffer, but attention must not rely on it.
+    mask = torch.tensor(
+        [
+            [False, False, True, True, True],
+            [True, True, True, True, True],
+            [False, True, False, False, True],
+        ]
+    )
+    observation = torch.randn(B, C, H, W, generator=g, dtype=torch.float64)
+    return guide, slots, mask, observation
+
+
+def cosine(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a.ravel() @ b.ravel() / (np.linalg.norm(a) * np.linalg.norm(b)))
+
+
+def hand_temporal(guide, slots, mask) -> np.ndarray:
+    out = np.zeros((B, N))
+    for b in range(B):
+        valid = [i for i in range(N) if mask[b, i]]
+        scores = np.array([cosine(guide[b].numpy(), slots[b, i].numpy()) for i in valid])
+        out[b, valid] = np.exp(scores) / np.exp(scores).sum()
+    return out
+
+
+def hand_channels(guide: torch.Tensor, feature: torch.Tensor) -> np.ndarray:
+    """``C * softmax_j cos(guide_j, feature_j)`` for one ``(C, H, W)`` pair."""
+    scores = np.array([cosine(guide[j].numpy(), feature[j].numpy()) for j in range(C)])
+    return C * np.exp(scores) / np.exp(scores).sum()
+
+
+@pytest.mark.parametrize("name", ["spatial_temporal", "temporal", "average"])
+def test_weights_sum_to_one_over_valid_slots_and_vanish_elsewhere(name: str) -> None:
+    guide, slots, mask, observation = inputs()
+    result = ATTENTIONS.build({"name": name})(guide, slots, mask, observation)
+    alpha = result.temporal
+    assert alpha.shape == (B, N)
+    np.testing.assert_allclose(alpha.sum(-1).numpy(), 1.0, atol=1e-12)
+    assert (alpha[~mask] == 0).all()
+    assert (alpha[mask] > 0).all()
+
+
+@pytest.mark.parametrize("name", ["spatial_temporal", "temporal"])
+def test_temporal_weights_are_a_softmax_of_cosine_similarities(name: str) -> None:
+    guide, slots, mask, observation = inputs(1)
+    result = ATTENTIONS.build({"name": name})(guide, slots, mask, observation)
+    np.testing.assert_allclose(
+        result.temporal.numpy(), hand_temporal(guide, slots, mask), atol=1e-12
+    )
+
+
+def test_temporal_selects_the_weighted_sum_and_leaves_the_observation() -> None:
+    guide, slots, mask, observation = inputs(2)
+    result = ATTENTIONS.build({"name": "temporal"})(guide, slots, mask, observation)
+    alpha = hand_temporal(guide, slots, mask)
+    expected = np.einsum("bn,bnchw->bchw", alpha, slots.numpy())
+    np.testing.assert_allclose(result.memory.numpy(), expected, atol=1e-12)
+    assert torch.equal(result.observation, observation)
+    assert result.spatial is None and result.spatial_obs is None
+
+
+def test_spatial_temporal_matches_the_hand_formula() -> None:
+    guide, slots, mask, observation = inputs(3)
+    result = ATTENTIONS.build({"name": "spatial_temporal"})(guide, slots, mask, observation)
+    alpha = hand_temporal(guide, slots, mask)
+    beta = np.array([[hand_channels(guide[b], slots[b, i]) for i in range(N)] for b in range(B)])
+    beta_obs = np.array([hand_channels(guide[b], observation[b]) for b in range(B)])
+    np.testing.assert_allclose(result.spatial.numpy(), beta, atol=1e-12)
+    np.testing.assert_allclose(result.spatial_obs.numpy(), beta_obs, atol=1e-12)
+    memory = np.einsum("bn,bnc,bnchw->bchw", alpha, beta, slots.numpy())
+    np.testing.assert_allclose(result.memory.numpy(), memory, atol=1e-12)
+    np.testing.assert_allclose(
+        result.observation.numpy(), beta_obs[..., None, None] * observation.numpy(), atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("name", ["spatial_temporal", "temporal", "average"])
+def test_permuting_slots_permutes_weights_and_keeps_the_selection(name: str) -> None:
+    guide, slots, mask, observation = inputs(4)
+    attention = ATTENTIONS.build({"name": name})
+    perm = torch.tensor([3, 0, 4, 1, 2])
+    base = attention(guide, slots, mask, observation)
+    permuted = attention(guide, slots[:, perm], mask[:, perm], observation)
+    np.testing.assert_allclose(
+        permuted.temporal.numpy(), base.temporal[:, perm].numpy(), atol=1e-12
+    )
+    np.testing.assert_allclose(permuted.memory.numpy(), base.memory.numpy(), atol=1e-12)
+    if base.spatial is not None:
+        np.testing.assert_allclose(
+            permuted.spatial.numpy(), base.spatial[:, perm].numpy(), atol=1e-12
+        )
+
+
+def test_average_is_the_masked_mean() -> None:
+    guide, slots, mask, observation = inputs(5)
+    result = ATTENTIONS.build({"name": "average"})(guide, slots, mask, observation)
+    for b in range(B):
+        np.testing.assert_allclose(
+            result.memory[b].numpy(), slots[b, mask[b]].mean(0).numpy(), atol=1e-12
+        )
+    assert torch.equal(result.observation, observation)
+
+
+@pytest.mark.parametrize("name", ["spatial_temporal", "temporal", "average"])
+def test_invalid_slots_do_not_influence_the_result(name: str) -> None:
+    guide, slots, mask, observation = inputs(6)
+    attention = ATTENTIONS.build({"name": name})
+    base = attention(guide, slots, mask, observation)
+    garbage = torch.where(mask[..., None, None, None], slots, 1e6 * torch.ones_like(slots))
+    other = attention(guide, garbage, mask, observation)
+    np.testing.assert_allclose(other.memory.numpy(), base.memory.numpy(), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["spatial_temporal", "temporal", "average"])
+def test_feature_magnitudes_are_kept(name: str) -> None:
+    guide, slots, mask, observation = inputs(7)
+    attention = ATTENTIONS.build({"name": name})
+    # Identical slots equal to the guide: every similarity is 1, every weight neutral.
+    same = guide[:, None].expand(B, N, C, H, W)
+    result = attention(guide, same, mask, guide)
+    np.testing.assert_allclose(result.memory.numpy(), guide.numpy(), atol=1e-12)
+    np.testing.assert_allclose(result.observation.numpy(), guide.numpy(), atol=1e-12)
+    # Channel weights average to exactly 1 on random features.
+    beta = channel_weights(guide, slots)
+    np.testing.assert_allclose(beta.mean(-1).numpy(), 1.0, atol=1e-12)
+    out = attention(guide, slots, mask, observation)
+    ratio = out.observation.norm() / observation.norm()
+    assert 0.5 < float(ratio) < 2.0
+
+
+def test_masked_softmax_of_an_empty_row_is_zero_not_nan() -> None:
+    weights = masked_softmax(torch.zeros(2, 3), torch.tensor([[False] * 3, [True, False, True]]))
+    assert torch.equal(weights[0], torch.zeros(3))
+    np.testing.assert_allclose(weights[1].numpy(), [0.5, 0.0, 0.5])
+
+
+def test_gradients_are_finite_through_every_attention() -> None:
+    guide, slots, mask, observation = inputs(8)
+    for name in ("spatial_temporal", "temporal", "average"):
+        tensors = [t.clone().requires_grad_(True) for t in (guide, slots, observation)]
+        result = ATTENTIONS.build({"name": name})(tensors[0], tensors[1], mask, tensors[2])
+        (result.memory.square().sum() + result.observation.square().sum()).backward()
+        for t in tensors:
+            assert t.grad is None or torch.isfinite(t.grad).all()
+        assert torch.isfinite(tensors[1].grad).all()
+
+
+def test_shape_mismatch_is_a_clear_error() -> None:
+    guide, slots, mask, observation = inputs()
+    with pytest.raises(ValueError, match="same B, C, h, w"):
+        ATTENTIONS.build({"name": "temporal"})(guide[:, :2], slots, mask, observation)

@@ -1,0 +1,68 @@
+"""Trajectory and drift figures: plotted data, planes, and atomic PNG files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from vo.metrics.baseline import constant_velocity_trajectory
+from vo.metrics.kitti import kitti_drift
+from vo.plots import KMH_PER_MS, plot_drift, plot_trajectory, save_figure
+
+
+@pytest.fixture(scope="module")
+def drive() -> tuple[np.ndarray, np.ndarray]:
+    """A 1.3 km turning drive and an estimate with 2 % scale error and a slow yaw drift."""
+    gt = constant_velocity_trajectory(np.array([0.0, 0.0, 1.3, 0.0, 0.004, 0.0]), 1000)
+    est = constant_velocity_trajectory(np.array([0.0, 0.0, 1.326, 0.0, 0.0042, 0.0]), 1000)
+    return gt, est
+
+
+def test_top_view_plots_the_chosen_plane(drive) -> None:
+    gt, est = drive
+    figure = plot_trajectory(gt, {"ours": est}, plane="xz", title="00")
+    axes = figure.axes[0]
+    truth, ours = axes.lines[0], axes.lines[1]
+    np.testing.assert_array_equal(truth.get_xdata(), gt[:, 0, 3])
+    np.testing.assert_array_equal(truth.get_ydata(), gt[:, 2, 3])
+    np.testing.assert_array_equal(ours.get_ydata(), est[:, 2, 3])
+    assert ours.get_label() == "ours"
+    assert (axes.get_xlabel(), axes.get_ylabel(), axes.get_title()) == ("x [m]", "z [m]", "00")
+    tum = plot_trajectory(gt[:, :3, 3], est[:, :3, 3], plane="xy").axes[0]
+    np.testing.assert_array_equal(tum.lines[1].get_ydata(), est[:, 1, 3])
+    with pytest.raises(ValueError, match="unknown plane 'top'"):
+        plot_trajectory(gt, est, plane="top")
+
+
+def test_drift_plots_show_the_bins(drive) -> None:
+    gt, est = drive
+    drift = kitti_drift(gt, est)
+    length_axes = plot_drift({"ours": drift}, against="length").axes
+    assert len(length_axes) == 2
+    np.testing.assert_array_equal(length_axes[0].lines[0].get_xdata(), drift.by_length.centres)
+    np.testing.assert_array_equal(length_axes[0].lines[0].get_ydata(), drift.by_length.t_rel)
+    np.testing.assert_array_equal(length_axes[1].lines[0].get_ydata(), drift.by_length.r_rel)
+    assert length_axes[1].get_ylabel() == "rotation error [deg/100 m]"
+    speed = plot_drift(drift, against="speed").axes[0].lines[0]
+    keep = np.isfinite(drift.by_speed.t_rel)
+    assert 0 < keep.sum() < keep.size  # one speed only: most bins are empty and left out
+    np.testing.assert_array_equal(speed.get_xdata(), drift.by_speed.centres[keep] * KMH_PER_MS)
+    with pytest.raises(ValueError, match="unknown x axis 'time'"):
+        plot_drift(drift, against="time")
+
+
+def test_save_figure_writes_a_png_atomically_and_keeps_earlier_results(drive, tmp_path) -> None:
+    gt, est = drive
+    path = tmp_path / "plots" / "00.png"
+    figure = plot_trajectory(gt, est)
+    assert save_figure(figure, path, dpi=50) == path
+    image = imread(path)
+    assert image.shape == (300, 300, 4)  # 6 x 6 inches at 50 dpi
+    assert [p.name for p in path.parent.iterdir()] == ["00.png"]  # no temporary file left
+    with pytest.raises(FileExistsError, match="refusing to overwrite"):
+        save_figure(figure, path, dpi=50)
+    save_figure(figure, path, overwrite=True, dpi=40)
+    assert imread(path).shape == (240, 240, 4)
+    with pytest.raises(ValueError, match=r"expected a \.png file name"):
+        save_figure(figure, tmp_path / "00.jpg")

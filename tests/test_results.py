@@ -1,0 +1,119 @@
+"""Markdown tables reproduce the paper's Table 1 and Table 3 from plain dicts."""
+
+from __future__ import annotations
+
+import statistics
+
+import pytest
+
+from vo.results import FAILED, MISSING, kitti_table, tum_table
+
+SEQUENCES = ("03", "04", "05", "06", "07", "10")
+
+# The paper's Table 1: (t_rel, r_rel) per sequence, then its Avg; "*" marks its bold cells.
+# (The paper prints ESP-VO's 10 r_rel as "10.2"; its Depth-VO-Feat t_rel Avg, 7.98, is not
+# the mean of its row, 8.03.)
+TABLE1 = {
+    "UnDeepVO": "5.00 6.17 5.49 2.13 3.40 1.50 6.20 1.98 3.15 2.48 10.63 4.65 5.65 3.15",
+    "Depth-VO-Feat": "15.58 10.69 2.92 2.06 4.94 2.35 5.80 2.07 6.48 3.60 12.45 3.46 7.98 4.04",
+    "GeoNet": "19.21 9.78 9.09 7.54 20.12 7.67 9.28 4.34 8.27 5.93 20.73 9.04 13.12 7.38",
+    "Vid2Depth": "27.02 10.39 18.92 *1.19 51.13 21.86 58.07 26.83 51.22 36.64 21.54 12.54 "
+    "37.98 18.24",
+    "SfmLearner": "10.78 3.92 4.49 5.24 18.67 4.10 25.88 4.80 21.33 6.65 14.33 3.30 15.91 4.67",
+    "DeepVO": "8.49 6.89 7.19 6.97 2.62 3.61 5.42 5.82 3.91 4.60 8.11 8.83 5.96 6.12",
+    "ESP-VO": "6.72 6.46 6.33 6.08 3.35 4.93 7.24 7.29 3.52 5.02 9.77 10.20 6.15 6.66",
+    "GFS-VO-RNN": "6.36 3.62 5.95 2.36 5.85 2.55 14.58 4.98 5.88 2.64 7.44 3.19 7.68 3.22",
+    "GFS-VO": "5.44 3.32 *2.91 1.30 3.27 1.62 8.50 2.74 3.37 2.25 6.32 2.33 4.97 2.26",
+    "Ours": "*3.32 *2.10 2.96 1.76 *2.59 *1.25 *4.93 *1.90 *3.07 *1.76 *3.94 *1.72 *3.47 *1.75",
+}
+
+# The paper's Table 3: ORB-SLAM2, DSO, tracking, w/o temp, w/o spat, Ours ("X": failed).
+VARIANTS = ("ORB-SLAM2", "DSO", "tracking", "w/o temp atten", "w/o spat atten", "Ours")
+TABLE3 = {
+    "fr2/desk": "*0.041 X 0.183 0.164 0.159 0.153",
+    "fr2/360_kidnap": "*0.184 0.197 0.313 0.225 0.224 0.208",
+    "fr2/pioneer_360": "X X 0.241 0.134 0.076 *0.056",
+    "fr2/pioneer_slam3": "X 0.737 0.149 0.107 0.085 *0.070",
+    "fr2/large_cabinet": "X X 0.193 0.193 0.177 *0.172",
+    "fr3/sitting_static": "X 0.082 0.017 0.018 0.017 *0.015",
+    "fr3/nstr_ntex_near_loop": "X X 0.371 0.195 0.157 *0.123",
+    "fr3/nstr_tex_near_loop": "0.057 0.093 0.046 0.011 0.010 *0.007",
+    "fr3/str_ntex_far": "X 0.543 0.069 0.047 0.039 *0.035",
+    "fr3/str_tex_far": "*0.018 0.040 0.080 0.049 0.046 0.042",
+}
+
+
+def cells(line: str) -> list[str]:
+    return [c.strip() for c in line.strip().strip("|").split("|")]
+
+
+def paper_cell(token: str) -> str:
+    return f"**{token[1:]}**" if token.startswith("*") else token
+
+
+def kitti_results() -> dict[str, dict[str, dict[str, float]]]:
+    out = {}
+    for method, row in TABLE1.items():
+        values = [float(v.lstrip("*")) for v in row.split()][:12]
+        out[method] = {
+            seq: {"t_rel": values[2 * k], "r_rel": values[2 * k + 1]}
+            for k, seq in enumerate(SEQUENCES)
+        }
+    return out
+
+
+def test_kitti_table_reproduces_table1_with_averages_and_bold_best() -> None:
+    lines = kitti_table(kitti_results(), SEQUENCES).splitlines()
+    assert cells(lines[0])[:3] == ["Method", "03 t_rel", "03 r_rel"]
+    assert cells(lines[0])[-2:] == ["Avg t_rel", "Avg r_rel"]
+    assert len(lines) == 2 + len(TABLE1)
+    for line, (method, row) in zip(lines[2:], TABLE1.items(), strict=True):
+        got = cells(line)
+        assert got[0] == method
+        expected = [paper_cell(t) for t in row.split()]
+        assert got[1:13] == expected[:12]
+        values = [float(t.strip("*")) for t in got[1:13]]
+        for k, (ours, paper) in enumerate(zip(got[13:], expected[12:], strict=True)):
+            # Avg is the mean of the six sequences' values, as in the paper.
+            mean = statistics.fmean(values[k::2])
+            assert abs(float(ours.strip("*")) - mean) <= 0.005 + 1e-12
+            assert ours.startswith("**") == paper.startswith("**")
+    assert cells(lines[-1])[13:] == ["**3.47**", "**1.75**"]  # the paper's own row
+
+
+def test_kitti_table_marks_missing_sequences() -> None:
+    results = {"a": {"03": {"t_rel": 1.0, "r_rel": 2.0}}, "b": {}}
+    lines = kitti_table(results, ["03"], bold_best=False).splitlines()
+    assert cells(lines[2]) == ["a", "1.00", "2.00", "1.00", "2.00"]
+    assert cells(lines[3]) == ["b", MISSING, MISSING, MISSING, MISSING]
+    with pytest.raises(ValueError, match=r"results\['a'\]\['03'\] has no 'r_rel'"):
+        kitti_table({"a": {"03": {"t_rel": 1.0}}})
+    with pytest.raises(ValueError, match=r"results\['a'\]\['03'\]\['t_rel'\] is 'x'"):
+        kitti_table({"a": {"03": {"t_rel": "x", "r_rel": 1.0}}})
+
+
+def test_tum_table_reproduces_table3() -> None:
+    results = {
+        seq: {
+            v: None if t == FAILED else float(t.lstrip("*"))
+            for v, t in zip(VARIANTS, row.split(), strict=True)
+        }
+        for seq, row in TABLE3.items()
+    }
+    frames = {"fr2/desk": 2965, "fr2/360_kidnap": 1431}
+    lines = tum_table(results, VARIANTS, frames=frames).splitlines()
+    assert cells(lines[0]) == ["Sequence", "Frames", *VARIANTS]
+    for line, (seq, row) in zip(lines[2:], TABLE3.items(), strict=True):
+        got = cells(line)
+        assert got[0] == seq
+        assert got[1] == str(frames.get(seq, MISSING))
+        assert got[2:] == [paper_cell(t) for t in row.split()]
+
+
+def test_tum_table_missing_variant_and_bad_value() -> None:
+    lines = tum_table({"fr1/xyz": {"Ours": 0.0123}}, ["Ours", "DSO"]).splitlines()
+    assert cells(lines[2]) == ["fr1/xyz", "0.012", MISSING]
+    with pytest.raises(ValueError, match=r"results\['fr1/xyz'\]\['Ours'\] is nan"):
+        tum_table({"fr1/xyz": {"Ours": float("nan")}})
+    with pytest.raises(ValueError, match="no TUM results"):
+        tum_table({})

@@ -1,0 +1,111 @@
+"""Check a KITTI odometry or TUM RGB-D folder and print a per-sequence summary.
+
+    python tools/check_dataset.py kitti /data/kitti/odometry/dataset [--camera image_0]
+    python tools/check_dataset.py tum /data/tum [--max-difference 0.02] [--offset 0]
+
+Every sequence is read with the loaders training uses, and every image is decoded (skip
+that with --no-decode). The first problem ends the check with exit status 1 and a message
+naming the file, the line or value, and what was expected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from vo.data.images import load_frame
+from vo.data.kitti import CAMERAS, KittiSource
+from vo.data.sequence import Sequence
+from vo.data.tum import TumSource
+from vo.errors import VOError
+
+
+def _decode_all(sequence: Sequence) -> None:
+    height, width = sequence.image_size
+    for frame in sequence.frames:
+        load_frame(frame, sequence.grey, sequence.image_size, height, width)
+
+
+def _row(sequence: Sequence, camera: str, listed: int, note: str) -> list[str]:
+    height, width = sequence.image_size
+    duration = float(sequence.stamps[-1] - sequence.stamps[0])
+    poses = "-" if sequence.poses is None else str(len(sequence.poses))
+    return [
+        sequence.name,
+        camera,
+        str(listed),
+        poses,
+        str(sequence.dropped),
+        f"{width}x{height}",
+        "grey" if sequence.grey else "rgb",
+        f"{duration:.1f} s",
+        note,
+    ]
+
+
+def check(kind: str, root: Path, args: argparse.Namespace) -> list[list[str]]:
+    """Read every sequence under ``root``; return summary rows (raises `VOError`)."""
+    rows: list[list[str]] = []
+    if kind == "kitti":
+        base = KittiSource(root, "image_0")
+        names = base.sequence_names()
+        for name in names:
+            cameras = [args.camera] if args.camera else CAMERAS
+            present = [c for c in cameras if (root / "sequences" / name / c).is_dir()]
+            if not present:
+                raise VOError(f"{root / 'sequences' / name}: no camera folder {list(cameras)}")
+            for camera in present:
+                seq = KittiSource(root, camera).load(name, require_poses=False)
+                if not args.no_decode:
+                    _decode_all(seq)
+                times = (root / "sequences" / name / "times.txt").is_file()
+                note = "" if times else "no times.txt: 10 Hz assumed"
+                if seq.poses is None:
+                    note = "; ".join(filter(None, [note, "no poses: inference only"]))
+                rows.append(_row(seq, camera, len(seq), note))
+    else:
+        source = TumSource(root, args.camera or "auto", None, args.offset, args.max_difference)
+        names = source.sequence_names()
+        for name in names:
+            seq = source.load(name, require_poses=False)
+            if not args.no_decode:
+                _decode_all(seq)
+            note = "no groundtruth.txt: inference only" if seq.poses is None else ""
+            rows.append(_row(seq, "rgb", len(seq) + seq.dropped, note))
+    if not rows:
+        raise VOError(f"{root}: no sequences found")
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the check; returns the exit status."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("kind", choices=("kitti", "tum"), help="dataset layout")
+    parser.add_argument("root", type=Path, help="dataset folder")
+    parser.add_argument("--camera", help="KITTI: only this camera folder; TUM: freiburg1|2|3")
+    parser.add_argument("--offset", type=float, default=0.0, help="TUM: seconds added to gt")
+    parser.add_argument(
+        "--max-difference", type=float, default=0.02, help="TUM: association bound, seconds"
+    )
+    parser.add_argument("--no-decode", action="store_true", help="do not decode every image")
+    args = parser.parse_args(argv)
+    logging.basicConfig(format="%(levelname)s: %(message)s", level=logging.WARNING)
+    try:
+        rows = check(args.kind, args.root, args)
+    except VOError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    header = ["sequence", "camera", "frames", "poses", "dropped", "size", "type", "duration", ""]
+    assoc = "associated" if args.kind == "tum" else "poses"
+    header[3] = assoc
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    for row in [header, *rows]:
+        print("  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)).rstrip())
+    print(f"ok: {args.kind} {args.root}: {len({r[0] for r in rows})} sequences")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

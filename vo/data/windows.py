@@ -1,0 +1,201 @@
+"""Windows of ``seq_len`` frames over sequences, and the dataset that serves them.
+
+A window of length ``T`` with frame stride ``s`` starting at frame ``a`` holds frames
+``a, a + s, ..., a + (T - 1) s``; its poses are re-expressed in its first frame. Training
+windows start at every frame (or every ``step`` frames, optionally at a random offset
+within each step); evaluation windows cover the frames ``0, s, 2s, ...`` of a sequence
+overlapping by one frame, the last one shifted back to end on the last such frame, so the
+windows chain back into one trajectory (docs/ARCHITECTURE.md, "Data sample").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence as Seq
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from vo.data.augment import WindowAugment
+from vo.data.cache import open_frames
+from vo.data.images import load_frame, normalise, scale_intrinsics, to_unit
+from vo.data.sequence import Sequence
+from vo.errors import DataError
+
+
+def window_span(seq_len: int, stride: int) -> int:
+    """Frames of a sequence that one window spans: ``(seq_len - 1) * stride + 1``."""
+    return (seq_len - 1) * stride + 1
+
+
+def check_fits(sequence: Sequence, seq_len: int, stride: int) -> None:
+    """Raise `DataError` when ``sequence`` is shorter than one window."""
+    need = window_span(seq_len, stride)
+    if len(sequence) < need:
+        raise DataError(
+            sequence.path,
+            f"sequence {sequence.name} has {len(sequence)} usable frames but data.seq_len="
+            f"{seq_len} with data.stride={stride} needs {need} (expected a shorter seq_len or "
+            "stride, or a longer sequence)",
+        )
+
+
+def evaluation_frames(n_frames: int, stride: int) -> np.ndarray:
+    """``(M,)`` int64 indices of the frames evaluation windows use: ``0, s, 2s, ...``."""
+    return np.arange(0, n_frames, stride, dtype=np.int64)
+
+
+def evaluation_starts(n_frames: int, seq_len: int, stride: int) -> np.ndarray:
+    """``(K,)`` int64 first frames of the evaluation windows of an ``n_frames`` sequence.
+
+    Windows start at ``k (seq_len - 1)`` in the strided frames; the last is shifted back to
+    end on the last strided frame, so every window has ``seq_len`` frames.
+    """
+    m = len(evaluation_frames(n_frames, stride))
+    if m < seq_len:
+        raise ValueError(f"{m} strided frames cannot hold a window of {seq_len}")
+    starts = np.arange(0, m - 1, seq_len - 1, dtype=np.int64)
+    return np.minimum(starts, m - seq_len) * stride
+
+
+def relative_to_first(poses: np.ndarray) -> np.ndarray:
+    """``inv(P_0) @ P_i`` for ``(T, 4, 4)`` poses.
+
+    A full matrix inverse, as the KITTI devkit uses: pose files store rotations to about
+    8 digits, so ``R^T`` would differ from the inverse in the 8th digit.
+
+    Returns:
+        ``(T, 4, 4)`` float64; the first pose is exactly the identity.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    out = np.linalg.inv(poses[0]) @ poses
+    out[0] = np.eye(4)
+    return out
+
+
+def training_windows(
+    sequences: Seq[Sequence], seq_len: int, stride: int, step: int, random_offset: bool
+) -> np.ndarray:
+    """Training windows as ``(K, 3)`` int64 rows ``(sequence, first start, choices)``.
+
+    Row ``k`` of a sequence starts at ``k * step``; with ``random_offset`` its start is drawn
+    from ``choices`` consecutive frames at each access (the whole step, less at the end).
+    """
+    rows = []
+    for i, seq in enumerate(sequences):
+        check_fits(seq, seq_len, stride)
+        last = len(seq) - window_span(seq_len, stride)
+        firsts = np.arange(0, last + 1, step, dtype=np.int64)
+        choices = np.minimum(step, last - firsts + 1) if random_offset else np.ones_like(firsts)
+        rows.append(np.stack([np.full_like(firsts, i), firsts, choices], axis=1))
+    return np.concatenate(rows)
+
+
+def evaluation_windows(sequences: Seq[Sequence], seq_len: int, stride: int) -> np.ndarray:
+    """Evaluation windows of every sequence, in order, as ``(K, 3)`` rows (choices 1)."""
+    rows = []
+    for i, seq in enumerate(sequences):
+        check_fits(seq, seq_len, stride)
+        starts = evaluation_starts(len(seq), seq_len, stride)
+        rows.append(np.stack([np.full_like(starts, i), starts, np.ones_like(starts)], axis=1))
+    return np.concatenate(rows)
+
+
+class WindowDataset(Dataset):
+    """Serves windows as sample dicts (docs/ARCHITECTURE.md, "Data sample").
+
+    Args:
+        sequences: the sequences the windows index.
+        windows: ``(K, 3)`` rows from `training_windows` or `evaluation_windows`.
+        seq_len: frames per window ``T``.
+        stride: frame stride ``s``.
+        height, width: output image size in pixels.
+        mean, std: RGB normalisation of images in [0, 1].
+        augment: training augmentation, or ``None``.
+        cache_files: one frame-cache file per sequence (`vo.data.cache.ensure_frames`), or
+            ``None`` to decode the image files at every access.
+    """
+
+    def __init__(
+        self,
+        sequences: Seq[Sequence],
+        windows: np.ndarray,
+        seq_len: int,
+        stride: int,
+        height: int,
+        width: int,
+        mean: Seq[float],
+        std: Seq[float],
+        augment: WindowAugment | None = None,
+        cache_files: Seq[Path] | None = None,
+    ) -> None:
+        if cache_files is not None and len(cache_files) != len(sequences):
+            raise ValueError(f"{len(cache_files)} cache files for {len(sequences)} sequences")
+        self.sequences = list(sequences)
+        self.windows = np.asarray(windows, dtype=np.int64).reshape(-1, 3)
+        self.seq_len = seq_len
+        self.stride = stride
+        self.height = height
+        self.width = width
+        self.mean = tuple(float(v) for v in mean)
+        self.std = tuple(float(v) for v in std)
+        self.augment = augment if augment is not None and augment.active else None
+        self.cache_files = None if cache_files is None else list(cache_files)
+        self.intrinsics = [
+            torch.from_numpy(scale_intrinsics(s.intrinsics, s.image_size, (height, width))).float()
+            for s in self.sequences
+        ]
+        self._maps: dict[int, np.ndarray] = {}
+
+    def __getstate__(self) -> dict[str, Any]:
+        # Memory maps are reopened in each worker instead of being pickled (which copies).
+        state = self.__dict__.copy()
+        state["_maps"] = {}
+        return state
+
+    def __len__(self) -> int:
+        return int(self.windows.shape[0])
+
+    def sequence_ranges(self) -> list[range]:
+        """Dataset indices of each sequence's windows (contiguous, in order)."""
+        counts = np.bincount(self.windows[:, 0], minlength=len(self.sequences))
+        ends = np.cumsum(counts)
+        return [range(int(e - c), int(e)) for c, e in zip(counts, ends, strict=True)]
+
+    def frames(self, sequence: int, idx: np.ndarray) -> np.ndarray:
+        """``(T, H, W, C)`` uint8 resized frames ``idx`` of sequence number ``sequence``."""
+        if self.cache_files is not None:
+            if sequence not in self._maps:
+                self._maps[sequence] = open_frames(self.cache_files[sequence])
+            return np.asarray(self._maps[sequence][idx])
+        seq = self.sequences[sequence]
+        return np.stack(
+            [
+                load_frame(seq.frames[i], seq.grey, seq.image_size, self.height, self.width)
+                for i in idx
+            ]
+        )
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        seq_i, first, choices = (int(v) for v in self.windows[index])
+        start = first + (int(torch.randint(choices, ())) if choices > 1 else 0)
+        idx = start + self.stride * np.arange(self.seq_len, dtype=np.int64)
+        reverse = self.augment is not None and self.augment.draw_reverse()
+        if reverse:
+            idx = idx[::-1].copy()
+        images = to_unit(self.frames(seq_i, idx))
+        if self.augment is not None:
+            images = self.augment.jitter(images)
+        seq = self.sequences[seq_i]
+        sample: dict[str, Any] = {
+            "images": torch.from_numpy(normalise(images, self.mean, self.std)),
+            "sequence": seq.name,
+            "frame_idx": torch.from_numpy(idx),
+            "intrinsics": self.intrinsics[seq_i],
+            "reversed": reverse,
+        }
+        if seq.poses is not None:
+            sample["poses"] = torch.from_numpy(relative_to_first(seq.poses[idx])).float()
+        return sample

@@ -1,0 +1,195 @@
+"""Registered losses on `NetworkOutput` (paper Section 3.5 and two variants).
+
+Every loss is an ``nn.Module`` called as ``loss(output, target_rel, target_abs)`` with the
+targets of `vo.geometry.targets_from_poses` (``(B, T-1, 6)`` each) and returns a dict with
+``"loss"`` (the scalar to minimise) and its terms (scalars, for logging).
+
+The paper's loss for one window of ``t = T - 1`` steps, with ``p`` translations and
+``phi`` rotations (here rotation vectors, the network's convention; the paper does not say
+which 3-parameter rotation it uses):
+
+    L_local  = 1/t sum_{i=1..t} (|p^_{i-1,i} - p_{i-1,i}| + k |phi^_{i-1,i} - phi_{i-1,i}|)
+    L_global = sum_{i=1..t} 1/i (|p^_{0,i} - p_{0,i}| + k |phi^_{0,i} - phi_{0,i}|)
+
+with Euclidean norms, ``k`` weighting rotation against translation (100 on KITTI, 1 on
+TUM) and the total their sum. The batch is reduced by the mean over its windows. Without
+a refiner the network's absolute poses are its integrated relative poses, and the global
+term applies to those.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import Tensor, nn
+
+from vo.errors import ConfigError
+from vo.geometry import rotation_angle, so3_exp
+from vo.models.network import NetworkOutput
+from vo.registry import LOSSES
+
+
+def _check(output: NetworkOutput, target_rel: Tensor, target_abs: Tensor) -> None:
+    for name, pred, target in (("rel", output.rel, target_rel), ("abs", output.abs, target_abs)):
+        if target.shape != pred.shape or target.dim() != 3 or target.shape[-1] != 6:
+            raise ValueError(
+                f"loss: target_{name} must be (B, T-1, 6) like output.{name} "
+                f"{tuple(pred.shape)}, got {tuple(target.shape)}"
+            )
+
+
+def _k(k: object) -> float:
+    if not isinstance(k, int | float) or isinstance(k, bool) or k < 0:
+        raise ConfigError(f"loss k={k!r}: expected a non-negative number (paper: 100 KITTI, 1 TUM)")
+    return float(k)
+
+
+def global_weights(steps: int, like: Tensor) -> Tensor:
+    """The global term's ``1/i`` for ``i = 1..steps``, shape ``(steps,)``."""
+    return 1.0 / torch.arange(1, steps + 1, dtype=like.dtype, device=like.device)
+
+
+def euclidean_errors(pred: Tensor, target: Tensor) -> tuple[Tensor, Tensor]:
+    """``(B, K)`` translation (m) and rotation-vector (rad) errors ``|p^-p|``, ``|w^-w|``."""
+    diff = pred - target
+    return torch.linalg.vector_norm(diff[..., :3], dim=-1), torch.linalg.vector_norm(
+        diff[..., 3:], dim=-1
+    )
+
+
+def geodesic_errors(pred: Tensor, target: Tensor) -> tuple[Tensor, Tensor]:
+    """``(B, K)`` translation error (m) and geodesic rotation error ``angle(R^T R)`` (rad)."""
+    trans = torch.linalg.vector_norm(pred[..., :3] - target[..., :3], dim=-1)
+    rot = rotation_angle(so3_exp(pred[..., 3:]).transpose(-1, -2) @ so3_exp(target[..., 3:]))
+    return trans, rot
+
+
+ErrorFn = Callable[[Tensor, Tensor], tuple[Tensor, Tensor]]
+"""``(pred (B, K, 6), target (B, K, 6)) -> (translation (B, K), rotation (B, K))`` errors."""
+
+
+def _terms(
+    output: NetworkOutput, target_rel: Tensor, target_abs: Tensor, errors: ErrorFn
+) -> dict[str, Tensor]:
+    """Batch-mean local and global translation/rotation sums with the paper's 1/t and 1/i."""
+    _check(output, target_rel, target_abs)
+    steps = output.rel.shape[1]
+    rel_t, rel_r = errors(output.rel, target_rel)
+    abs_t, abs_r = errors(output.abs, target_abs)
+    w = global_weights(steps, output.abs)
+    return {
+        "local_trans": rel_t.sum(1).mean() / steps,
+        "local_rot": rel_r.sum(1).mean() / steps,
+        "global_trans": (abs_t * w).sum(1).mean(),
+        "global_rot": (abs_r * w).sum(1).mean(),
+    }
+
+
+class PaperLoss(nn.Module):
+    """``L_local + L_global`` of Section 3.5 with Euclidean rotation-vector errors.
+
+    Args:
+        k: rotation weight (100 on KITTI, 1 on TUM).
+    """
+
+    errors = staticmethod(euclidean_errors)
+
+    def __init__(self, k: float) -> None:
+        super().__init__()
+        self.k = _k(k)
+
+    def forward(
+        self, output: NetworkOutput, target_rel: Tensor, target_abs: Tensor
+    ) -> dict[str, Tensor]:
+        """Batch losses: ``loss``, ``local``, ``global`` and their translation/rotation parts."""
+        terms = _terms(output, target_rel, target_abs, self.errors)
+        local = terms["local_trans"] + self.k * terms["local_rot"]
+        glob = terms["global_trans"] + self.k * terms["global_rot"]
+        return {"loss": local + glob, "local": local, "global": glob, **terms}
+
+
+class GeodesicLoss(PaperLoss):
+    """The paper's loss with the rotation error measured as the geodesic angle of ``R^^T R``.
+
+    Unlike the rotation-vector difference it is exact for large rotations and does not
+    depend on where the rotation vector wraps around at pi.
+
+    Args:
+        k: rotation weight.
+    """
+
+    errors = staticmethod(geodesic_errors)
+
+
+class UncertaintyLoss(nn.Module):
+    """Learned homoscedastic weighting (Kendall & Cipolla 2017) instead of a hand-set ``k``.
+
+    ``L = L_trans exp(-s_t) + s_t + L_rot exp(-s_r) + s_r`` where ``L_trans`` and ``L_rot``
+    are the paper's local + global sums of translation and rotation errors and ``s_t``,
+    ``s_r`` are learned log-variances; at the optimum ``exp(s_t - s_r)`` plays the role of
+    ``k``. The log-variances are parameters of this module: the optimiser must include
+    them (the LightningModule's ``parameters()`` does when the loss is a submodule).
+
+    Args:
+        init_log_var_trans: initial ``s_t``.
+        init_log_var_rot: initial ``s_r`` (Kendall's -3 starts rotation ~20x heavier).
+        geodesic: measure rotation errors as geodesic angles instead of vector differences.
+    """
+
+    def __init__(
+        self,
+        init_log_var_trans: float = 0.0,
+        init_log_var_rot: float = -3.0,
+        geodesic: bool = False,
+    ) -> None:
+        super().__init__()
+        for key, value in (
+            ("init_log_var_trans", init_log_var_trans),
+            ("init_log_var_rot", init_log_var_rot),
+        ):
+            if not isinstance(value, int | float) or isinstance(value, bool):
+                raise ConfigError(f"loss 'uncertainty': {key}={value!r}, expected a number")
+        self.log_var_trans = nn.Parameter(torch.tensor(float(init_log_var_trans)))
+        self.log_var_rot = nn.Parameter(torch.tensor(float(init_log_var_rot)))
+        self.errors: ErrorFn = geodesic_errors if geodesic else euclidean_errors
+
+    def forward(
+        self, output: NetworkOutput, target_rel: Tensor, target_abs: Tensor
+    ) -> dict[str, Tensor]:
+        """Batch losses: ``loss``, weighted ``local``/``global``, the terms, the log-variances."""
+        terms = _terms(output, target_rel, target_abs, self.errors)
+        w_t, w_r = torch.exp(-self.log_var_trans), torch.exp(-self.log_var_rot)
+        local = w_t * terms["local_trans"] + w_r * terms["local_rot"]
+        glob = w_t * terms["global_trans"] + w_r * terms["global_rot"]
+        loss = local + glob + self.log_var_trans + self.log_var_rot
+        return {
+            "loss": loss,
+            "local": local,
+            "global": glob,
+            **terms,
+            "log_var_trans": self.log_var_trans,
+            "log_var_rot": self.log_var_rot,
+        }
+
+
+@LOSSES.register("paper", "local + global pose error with rotation weight k (paper Section 3.5)")
+def paper(k: float) -> PaperLoss:
+    """Build the paper's loss."""
+    return PaperLoss(k)
+
+
+@LOSSES.register("geodesic", "paper loss with geodesic rotation angle instead of vector difference")
+def geodesic(k: float) -> GeodesicLoss:
+    """Build the geodesic-rotation variant."""
+    return GeodesicLoss(k)
+
+
+@LOSSES.register(
+    "uncertainty", "paper terms weighted by learned log-variances instead of k (Kendall)"
+)
+def uncertainty(
+    init_log_var_trans: float = 0.0, init_log_var_rot: float = -3.0, geodesic: bool = False
+) -> UncertaintyLoss:
+    """Build the learned-uncertainty weighting."""
+    return UncertaintyLoss(init_log_var_trans, init_log_var_rot, geodesic)

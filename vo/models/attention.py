@@ -1,0 +1,181 @@
+"""Spatial-temporal attention over the memory (paper 3.4), guided by the last refined output.
+
+Notation: guide ``O = O^A_{t-1}`` ``(B, C, h, w)`` (the tracker output at the first step of
+a stream), memory slots ``m_i`` ``(B, N, C, h, w)`` with validity mask ``(B, N)``, current
+observation ``X_t`` ``(B, C, h, w)``.
+
+- Temporal weights ``alpha_i = softmax_i S(O, m_i)`` over the valid slots only (exactly zero
+  on the others), ``S`` the cosine similarity of the flattened ``C*h*w`` tensors.
+- Spatial (channel) weights ``beta_ij`` from ``S(O_j, m_ij)``, the cosine similarity of the
+  flattened ``h*w`` maps of channel ``j``. The paper says only "normalized"; here
+  ``beta_i = C * softmax_j S(O_j, m_ij)``, so the mean weight over channels is exactly 1 and
+  re-weighting keeps the features' overall magnitude (a plain softmax would shrink them by
+  ``C``, i.e. 1024 times, before the fusion convs).
+- ``M' = sum_i alpha_i (beta_i * m_i)``; the observation gets the channel weights of
+  ``S(O_j, X_j)``: ``X'_j = beta^X_j X_j``.
+
+Plugins: ``spatial_temporal`` (the paper), ``temporal`` (``beta = 1``, ``X' = X``),
+``average`` (uniform ``alpha`` over the valid slots, ``beta = 1``). None has parameters.
+Cosine similarities lie in ``[-1, 1]``, so the exponentials need no max-subtraction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from vo.registry import ATTENTIONS
+
+COS_EPS = 1e-8
+"""Norm floor of the cosine similarity: an all-zero map (an empty slot) has similarity 0."""
+
+
+@dataclass
+class AttentionResult:
+    """Re-weighted memory and observation, with the weights for inspection.
+
+    Attributes:
+        memory: ``(B, C, h, w)`` selected memory ``M'``.
+        observation: ``(B, C, h, w)`` re-weighted observation ``X'``.
+        temporal: ``(B, N)`` weights ``alpha`` (zero on invalid slots).
+        spatial: ``(B, N, C)`` channel weights ``beta`` of the slots, or ``None`` (all 1).
+        spatial_obs: ``(B, C)`` channel weights of the observation, or ``None`` (all 1).
+    """
+
+    memory: Tensor
+    observation: Tensor
+    temporal: Tensor
+    spatial: Tensor | None = None
+    spatial_obs: Tensor | None = None
+
+
+def masked_softmax(scores: Tensor, mask: Tensor) -> Tensor:
+    """Softmax over the last dimension restricted to ``mask``; zero elsewhere.
+
+    Args:
+        scores: ``(..., N)`` bounded scores (cosine similarities).
+        mask: ``(..., N)`` bool; a row with no true entry gives all zeros.
+
+    Returns:
+        ``(..., N)`` weights summing to one over the valid entries.
+    """
+    weights = torch.exp(scores) * mask
+    return weights / weights.sum(-1, keepdim=True).clamp_min(torch.finfo(weights.dtype).tiny)
+
+
+def temporal_weights(guide: Tensor, slots: Tensor, mask: Tensor) -> Tensor:
+    """``alpha_i = softmax_i cos(O, m_i)`` over the valid slots.
+
+    Args:
+        guide: ``(B, C, h, w)``.
+        slots: ``(B, N, C, h, w)``.
+        mask: ``(B, N)`` bool.
+
+    Returns:
+        ``(B, N)``.
+    """
+    scores = F.cosine_similarity(guide.flatten(1)[:, None], slots.flatten(2), dim=-1, eps=COS_EPS)
+    return masked_softmax(scores, mask)
+
+
+def channel_weights(guide: Tensor, features: Tensor) -> Tensor:
+    """``beta_j = C * softmax_j cos(O_j, F_j)``: per-channel weights with mean 1.
+
+    Args:
+        guide: ``(B, C, h, w)``.
+        features: ``(B, C, h, w)`` or ``(B, N, C, h, w)``.
+
+    Returns:
+        ``(B, C)`` or ``(B, N, C)``.
+    """
+    g = guide.flatten(2)
+    if features.dim() == 5:
+        g = g[:, None]
+    scores = F.cosine_similarity(g, features.flatten(-2), dim=-1, eps=COS_EPS)
+    return scores.shape[-1] * torch.softmax(scores, -1)
+
+
+def _check(guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor, spatial: bool) -> None:
+    if slots.dim() != 5 or guide.shape != slots.shape[:1] + slots.shape[2:]:
+        raise ValueError(
+            f"attention needs guide (B, C, h, w) and memory (B, N, C, h, w) of the same "
+            f"B, C, h, w; got {tuple(guide.shape)} and {tuple(slots.shape)}"
+        )
+    # Only channel weighting compares the observation's channels with the guide's.
+    where = (guide.shape[0], *guide.shape[2:])
+    ok = observation.dim() == 4 and (observation.shape[0], *observation.shape[2:]) == where
+    if (
+        mask.shape != slots.shape[:2]
+        or not ok
+        or (spatial and observation.shape[1] != guide.shape[1])
+    ):
+        channels = guide.shape[1] if spatial else "C_x"
+        raise ValueError(
+            f"attention needs mask (B, N) = {tuple(slots.shape[:2])} and observation "
+            f"({where[0]}, {channels}, {where[1]}, {where[2]}); got {tuple(mask.shape)} and "
+            f"{tuple(observation.shape)}"
+        )
+
+
+class SpatialTemporalAttention(nn.Module):
+    """The paper's attention: temporal weights over slots and channel weights within each."""
+
+    def forward(
+        self, guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
+    ) -> AttentionResult:
+        """Select memory and re-weight the observation (shapes in the module docstring)."""
+        _check(guide, slots, mask, observation, spatial=True)
+        alpha = temporal_weights(guide, slots, mask)
+        beta = channel_weights(guide, slots)
+        beta_obs = channel_weights(guide, observation)
+        memory = torch.einsum("bn,bnc,bnchw->bchw", alpha, beta, slots)
+        return AttentionResult(
+            memory, beta_obs[..., None, None] * observation, alpha, beta, beta_obs
+        )
+
+
+class TemporalAttention(nn.Module):
+    """Temporal weights only (ablation "w/o spatial attention"): ``beta = 1``, ``X' = X``."""
+
+    def forward(
+        self, guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
+    ) -> AttentionResult:
+        """Select memory by ``alpha`` (shapes in the module docstring)."""
+        _check(guide, slots, mask, observation, spatial=False)
+        alpha = temporal_weights(guide, slots, mask)
+        return AttentionResult(torch.einsum("bn,bnchw->bchw", alpha, slots), observation, alpha)
+
+
+class AverageAttention(nn.Module):
+    """Mean of the valid slots (ablation "w/o temporal attention"); the guide is unused."""
+
+    def forward(
+        self, guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
+    ) -> AttentionResult:
+        """Average the valid memory slots (shapes in the module docstring)."""
+        _check(guide, slots, mask, observation, spatial=False)
+        alpha = masked_softmax(torch.zeros_like(mask, dtype=slots.dtype), mask)
+        return AttentionResult(torch.einsum("bn,bnchw->bchw", alpha, slots), observation, alpha)
+
+
+@ATTENTIONS.register(
+    "spatial_temporal", "temporal softmax of cosine similarity x channel weights (paper)"
+)
+def spatial_temporal() -> SpatialTemporalAttention:
+    """Build the paper's spatial-temporal attention."""
+    return SpatialTemporalAttention()
+
+
+@ATTENTIONS.register("temporal", "temporal attention only: softmax of cosine similarity over slots")
+def temporal() -> TemporalAttention:
+    """Build temporal-only attention."""
+    return TemporalAttention()
+
+
+@ATTENTIONS.register("average", "uniform mean of the valid memory slots, no attention")
+def average() -> AverageAttention:
+    """Build the averaging ablation."""
+    return AverageAttention()

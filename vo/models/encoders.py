@@ -1,0 +1,172 @@
+"""Encoders ``F(I_{t-1}, I_t)``: a frame pair stacked on channels -> a feature map (paper 3.1).
+
+Every encoder maps ``(N, 6, H, W)`` (the two RGB frames of each pair, earlier first, as
+FlowNet takes them) to ``(N, C, h, w)`` and exposes ``out_channels`` (``C``) and
+``stride`` (``H / h`` for sizes divisible by it). The network calls it once on all
+``B * (T - 1)`` pairs of a window.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from torch import Tensor, nn
+
+from vo.errors import ConfigError
+from vo.models.init import init_conv
+from vo.models.pretrained import load_flownets
+from vo.registry import ENCODERS
+
+FLOWNETS_LAYERS: tuple[tuple[str, int, int, int, int], ...] = (
+    # name, in channels, out channels, kernel, stride: FlowNetS conv1..conv6 (9 layers).
+    ("conv1", 6, 64, 7, 2),
+    ("conv2", 64, 128, 5, 2),
+    ("conv3", 128, 256, 5, 2),
+    ("conv3_1", 256, 256, 3, 1),
+    ("conv4", 256, 512, 3, 2),
+    ("conv4_1", 512, 512, 3, 1),
+    ("conv5", 512, 512, 3, 2),
+    ("conv5_1", 512, 512, 3, 1),
+    ("conv6", 512, 1024, 3, 2),
+)
+"""The FlowNetS layers the paper keeps; names match the public checkpoints' keys."""
+
+
+def conv_block(
+    in_channels: int, out_channels: int, kernel_size: int, stride: int, batch_norm: bool
+) -> nn.Sequential:
+    """FlowNet's ``conv``: Conv2d (no bias under BatchNorm), optional BatchNorm, LeakyReLU(0.1).
+
+    The ``Sequential`` indices (``0`` conv, ``1`` BatchNorm) are those of FlowNetPytorch and
+    flownet2-pytorch, so their state-dict keys load unchanged.
+    """
+    layers: list[nn.Module] = [
+        nn.Conv2d(
+            in_channels,
+            out_channels,
+            kernel_size,
+            stride=stride,
+            padding=(kernel_size - 1) // 2,
+            bias=not batch_norm,
+        )
+    ]
+    if batch_norm:
+        layers.append(nn.BatchNorm2d(out_channels))
+    layers.append(nn.LeakyReLU(0.1))
+    return nn.Sequential(*layers)
+
+
+def scaled(channels: int, width: float) -> int:
+    """``channels * width`` rounded, at least 1 (the ``width`` multiplier of small configs)."""
+    return max(1, round(channels * width))
+
+
+class FlowNetSEncoder(nn.Module):
+    """FlowNetS conv1..conv6: ``(N, 6, H, W)`` -> ``(N, 1024 * width, H/64, W/64)``.
+
+    Args:
+        width: channel multiplier (1.0 is FlowNetS; 0.25 the small CPU default).
+        batch_norm: BatchNorm after every conv (FlowNetPytorch ``flownets_bn``).
+        pretrained: a FlowNetS checkpoint to load (see `vo.models.pretrained`); needs
+            ``width == 1`` and the checkpoint's BatchNorm setting.
+    """
+
+    stride = 64
+
+    def __init__(
+        self, width: float = 1.0, batch_norm: bool = True, pretrained: str | Path | None = None
+    ) -> None:
+        super().__init__()
+        if not isinstance(width, int | float) or isinstance(width, bool) or width <= 0:
+            raise ConfigError(f"encoder 'flownets': width={width!r} must be a positive number")
+        if pretrained is not None and width != 1.0:
+            raise ConfigError(
+                f"encoder 'flownets': pretrained={str(pretrained)!r} holds full-width FlowNetS "
+                f"weights but width={width}; set width: 1.0 or pretrained: null"
+            )
+        self.width = float(width)
+        self.batch_norm = bool(batch_norm)
+        for name, c_in, c_out, kernel, stride in FLOWNETS_LAYERS:
+            c_in = c_in if name == "conv1" else scaled(c_in, width)
+            block = conv_block(c_in, scaled(c_out, width), kernel, stride, self.batch_norm)
+            self.add_module(name, block)
+        self.out_channels = scaled(FLOWNETS_LAYERS[-1][2], width)
+        self.apply(init_conv)
+        if pretrained is not None:
+            load_flownets(self, pretrained)
+
+    def forward(self, pairs: Tensor) -> Tensor:
+        """Encode frame pairs.
+
+        Args:
+            pairs: ``(N, 6, H, W)``: ``[I_{t-1}, I_t]`` stacked on channels.
+
+        Returns:
+            ``(N, out_channels, ceil(H/64), ceil(W/64))``.
+        """
+        _check_pairs(pairs)
+        x = pairs
+        for name, *_ in FLOWNETS_LAYERS:
+            x = getattr(self, name)(x)
+        return x
+
+
+class LightEncoder(nn.Module):
+    """A few stride-2 3x3 convs, for tests and tiny CPU runs: ``(N, 6, H, W)`` -> ``(N, C, h, w)``.
+
+    Args:
+        channels: output channels of each stride-2 conv; ``h = H / 2**len(channels)``.
+        batch_norm: BatchNorm after every conv.
+    """
+
+    def __init__(
+        self, channels: tuple[int, ...] | list[int] = (16, 32, 64), batch_norm: bool = False
+    ) -> None:
+        super().__init__()
+        channels = list(channels)
+        if not channels or any(
+            not isinstance(c, int) or isinstance(c, bool) or c < 1 for c in channels
+        ):
+            raise ConfigError(
+                f"encoder 'light': channels={channels!r}, expected a non-empty list of positive "
+                "integers"
+            )
+        blocks = []
+        c_in = 6
+        for c_out in channels:
+            blocks.append(conv_block(c_in, c_out, 3, 2, batch_norm))
+            c_in = c_out
+        self.layers = nn.Sequential(*blocks)
+        self.out_channels = channels[-1]
+        self.stride = 2 ** len(channels)
+        self.apply(init_conv)
+
+    def forward(self, pairs: Tensor) -> Tensor:
+        """Encode frame pairs: ``(N, 6, H, W)`` -> ``(N, C, ceil(H/s), ceil(W/s))``."""
+        _check_pairs(pairs)
+        return self.layers(pairs)
+
+
+def _check_pairs(pairs: Tensor) -> None:
+    if pairs.dim() != 4 or pairs.shape[1] != 6:
+        raise ValueError(
+            f"encoder input must be (N, 6, H, W) frame pairs, got {tuple(pairs.shape)}"
+        )
+
+
+@ENCODERS.register(
+    "flownets", "FlowNetS conv1..conv6 (paper), width multiplier, optional BN, pretrained"
+)
+def flownets(
+    width: float = 1.0, batch_norm: bool = True, pretrained: str | None = None
+) -> FlowNetSEncoder:
+    """Build the FlowNetS encoder (see `FlowNetSEncoder`)."""
+    return FlowNetSEncoder(width=width, batch_norm=batch_norm, pretrained=pretrained)
+
+
+@ENCODERS.register("light", "a few stride-2 convs: a tiny encoder for tests and CPU smoke runs")
+def light(
+    channels: list[int] | tuple[int, ...] = (16, 32, 64), batch_norm: bool = False
+) -> LightEncoder:
+    """Build the light encoder (see `LightEncoder`)."""
+    return LightEncoder(channels=channels, batch_norm=batch_norm)

@@ -1,0 +1,335 @@
+"""`BeyondTrackingNet`: encoder, tracking, memory, attention and refining as one module.
+
+Per step ``t`` (frame pair ``(I_{t-1}, I_t)``) of a stream:
+
+1. ``X_t = F(I_{t-1}, I_t)`` (all pairs of a call in one batched encoder call);
+2. tracking: ``O_t, H_t = U(X_t, H_{t-1})`` and the relative pose ``P_{t-1,t}``; the
+   accumulated pose ``P_{0,t} = P_{0,t-1} P_{t-1,t}`` is updated;
+3. remembering: the policy decides, per batch item, whether ``O_t`` enters the buffer
+   (on ``P_{0,t}`` detached); storing comes before reading, so the buffer is never empty;
+4. attention guided by ``O^A_{t-1}`` (``O_t`` at the first step) gives ``M'_t`` and ``X'_t``;
+5. refining: ``O^A_t, H^A_t = U^A(fuse([M'_t, X'_t]), H^A_{t-1})`` and the absolute pose of
+   frame ``t`` in the stream's first frame.
+
+With the ``none`` memory policy steps 3-5 do not exist (no parameters are built) and the
+absolute poses are the integrated relative poses.
+
+Streaming: `NetworkState` holds everything a later call needs (both recurrent states, the
+buffer, the accumulated pose, the last guide and the last image), so ``forward`` over a
+window equals feeding the same frames in chunks or one at a time (in eval mode: BatchNorm
+in train mode normalises with the statistics of each call's pairs). A stream's "first
+frame" is the first image of the call made with ``state=None``.
+"""
+
+from __future__ import annotations
+
+import inspect
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torch import Tensor, nn
+from torch.profiler import record_function
+
+from vo.errors import ConfigError
+from vo.geometry import pose_to_vec, vec_to_pose
+from vo.models.attention import AttentionResult
+from vo.models.convlstm import LSTMState
+from vo.models.memory import MemoryPolicy, MemoryState, empty_memory
+from vo.models.refiner import Refiner
+from vo.registry import ATTENTIONS, ENCODERS, MEMORY_POLICIES, TRACKERS
+
+log = logging.getLogger(__name__)
+
+MODEL_KEYS = ("encoder", "tracker", "memory", "attention", "refiner")
+"""Keys of the ``model`` config group."""
+
+
+@dataclass
+class NetworkState:
+    """What a later call needs to continue a stream.
+
+    Attributes:
+        last_image: ``(B, 3, H, W)`` the last frame seen; the next call pairs its first
+            frame with it.
+        pose: ``(B, 4, 4)`` accumulated pose of the last frame in the stream's first frame,
+            integrated from the predicted relative poses.
+        tracker: tracking ConvLSTM ``(h, c)``, or ``None`` before the first step.
+        refiner: refining ConvLSTM ``(h, c)``, or ``None`` (first step, or no refiner).
+        memory: the buffer, or ``None`` (first step, or no memory).
+        guide: ``(B, C, h, w)`` last refined output ``O^A_{t-1}``, or ``None``.
+    """
+
+    last_image: Tensor
+    pose: Tensor
+    tracker: LSTMState | None = None
+    refiner: LSTMState | None = None
+    memory: MemoryState | None = None
+    guide: Tensor | None = None
+
+    def detach(self) -> NetworkState:
+        """The same state cut from the autograd graph (truncated backpropagation, inference)."""
+
+        def cut(pair: LSTMState | None) -> LSTMState | None:
+            return None if pair is None else (pair[0].detach(), pair[1].detach())
+
+        return NetworkState(
+            last_image=self.last_image.detach(),
+            pose=self.pose.detach(),
+            tracker=cut(self.tracker),
+            refiner=cut(self.refiner),
+            memory=None if self.memory is None else self.memory.detach(),
+            guide=None if self.guide is None else self.guide.detach(),
+        )
+
+
+@dataclass
+class StepOutput:
+    """Results of one step (one new frame).
+
+    Attributes:
+        rel: ``(B, 6)`` relative pose of the frame in the previous one.
+        abs: ``(B, 6)`` pose of the frame in the stream's first frame (refined, or
+            integrated when there is no refiner).
+        memory_mask: ``(B, N)`` buffer validity after the step (``N = 0`` without memory).
+        stored: ``(B,)`` bool, whether this step's state entered the buffer.
+        attention: the attention result, or ``None`` without memory.
+    """
+
+    rel: Tensor
+    abs: Tensor
+    memory_mask: Tensor
+    stored: Tensor
+    attention: AttentionResult | None = None
+
+
+@dataclass
+class NetworkOutput:
+    """Results of a call over ``K`` new frames (``K = T - 1`` for a window without state).
+
+    Attributes:
+        rel: ``(B, K, 6)`` relative poses ``T_{i-1}^{-1} T_i`` as ``[t, w]``.
+        abs: ``(B, K, 6)`` poses ``T_0^{-1} T_i`` in the stream's first frame.
+        memory_mask: ``(B, K, N)`` bool buffer validity after each step.
+        stored: ``(B, K)`` bool, which steps entered the buffer.
+        attention: ``(B, K, N)`` temporal weights, or ``None`` without memory.
+        spatial: ``(B, K, N, C)`` channel weights of the slots, or ``None``.
+        spatial_obs: ``(B, K, C)`` channel weights of the observation, or ``None``.
+        state: the state after the last frame, to continue the stream.
+    """
+
+    rel: Tensor
+    abs: Tensor
+    memory_mask: Tensor
+    stored: Tensor
+    attention: Tensor | None
+    spatial: Tensor | None
+    spatial_obs: Tensor | None
+    state: NetworkState = field(repr=False)
+
+
+class BeyondTrackingNet(nn.Module):
+    """The paper's network from its parts; build it from config with `build_network`.
+
+    Args:
+        encoder: pairs ``(N, 6, H, W)`` -> ``(N, C_x, h, w)``, with ``out_channels``.
+        tracker: ``(x, state) -> (O_t, rel (B, 6), state)``, with ``out_channels``.
+        memory: the memory policy; ``slots == 0`` means tracking only.
+        attention: the attention module, or ``None`` exactly when there is no memory.
+        refiner: the refining branch, or ``None`` exactly when there is no memory.
+    """
+
+    def __init__(
+        self,
+        encoder: nn.Module,
+        tracker: nn.Module,
+        memory: MemoryPolicy,
+        attention: nn.Module | None = None,
+        refiner: Refiner | None = None,
+    ) -> None:
+        super().__init__()
+        if (memory.slots == 0) != (attention is None) or (attention is None) != (refiner is None):
+            raise ConfigError(
+                "a network has memory, attention and refiner together or none of them "
+                f"(memory slots={memory.slots}, attention={attention}, "
+                f"refiner={refiner is not None})"
+            )
+        self.encoder = encoder
+        self.tracker = tracker
+        self.memory_policy = memory
+        self.attention = attention
+        self.refiner = refiner
+
+    @property
+    def slots(self) -> int:
+        """Memory buffer size ``N`` (0 without memory)."""
+        return self.memory_policy.slots
+
+    def start(self, first_image: Tensor) -> NetworkState:
+        """The state of a stream that begins at ``first_image (B, 3, H, W)`` (no step yet)."""
+        if first_image.dim() != 4 or first_image.shape[1] != 3:
+            raise ValueError(f"first_image must be (B, 3, H, W), got {tuple(first_image.shape)}")
+        b = first_image.shape[0]
+        eye = torch.eye(4, dtype=first_image.dtype, device=first_image.device)
+        return NetworkState(last_image=first_image, pose=eye.expand(b, 4, 4).clone())
+
+    def encode(self, images: Tensor, previous: Tensor) -> Tensor:
+        """Encoder features of consecutive pairs, all in one batched call.
+
+        Args:
+            images: ``(B, K, 3, H, W)`` new frames.
+            previous: ``(B, 3, H, W)`` the frame before ``images[:, 0]``.
+
+        Returns:
+            ``(B, K, C_x, h, w)``: features of ``(previous, images[:, 0])``,
+            ``(images[:, 0], images[:, 1])``, ...
+        """
+        earlier = torch.cat((previous[:, None], images[:, :-1]), 1)
+        pairs = torch.cat((earlier, images), 2)
+        with record_function("vo.encoder"):
+            features = self.encoder(pairs.flatten(0, 1))
+        return features.unflatten(0, images.shape[:2])
+
+    def step(self, features: Tensor, state: NetworkState) -> tuple[StepOutput, NetworkState]:
+        """One step from the encoder features ``X_t (B, C_x, h, w)`` of the newest pair.
+
+        The cost is constant per step: the buffer has a fixed size. ``state.last_image``
+        is passed through unchanged (`step_frame` and `forward` update it).
+        """
+        with record_function("vo.tracker"):
+            out, rel, tracker_state = self.tracker(features, state.tracker)
+            pose = state.pose @ vec_to_pose(rel)
+        new = NetworkState(last_image=state.last_image, pose=pose, tracker=tracker_state)
+        if self.refiner is None or self.attention is None:
+            mask = features.new_zeros((features.shape[0], 0), dtype=torch.bool)
+            stored = features.new_zeros(features.shape[0], dtype=torch.bool)
+            return StepOutput(rel, pose_to_vec(pose), mask, stored), new
+        with record_function("vo.memory_attention"):
+            memory = state.memory if state.memory is not None else empty_memory(out, self.slots)
+            memory, stored = self.memory_policy.step(memory, out, pose)
+            guide = out if state.guide is None else state.guide
+            observation = self.refiner.observe(features)
+            attended = self.attention(guide, memory.slots, memory.mask, observation)
+        with record_function("vo.refiner"):
+            refined, absolute, refiner_state = self.refiner(
+                attended.memory, attended.observation, state.refiner
+            )
+        new.memory, new.refiner, new.guide = memory, refiner_state, refined
+        return StepOutput(rel, absolute, memory.mask, stored, attended), new
+
+    def step_frame(self, image: Tensor, state: NetworkState) -> tuple[StepOutput, NetworkState]:
+        """Feed one new frame ``(B, 3, H, W)``: pairs it with ``state.last_image``."""
+        features = self.encode(image[:, None], state.last_image)[:, 0]
+        out, new = self.step(features, state)
+        new.last_image = image
+        return out, new
+
+    def forward(self, images: Tensor, state: NetworkState | None = None) -> NetworkOutput:
+        """Run over a window or continue a stream.
+
+        Args:
+            images: ``(B, T, 3, H, W)``. Without ``state`` a window (``T >= 2``: ``T - 1``
+                outputs); with ``state`` continuation frames (``T >= 1``: ``T`` outputs,
+                the first paired with ``state.last_image``).
+            state: the state returned by the previous call of the same stream.
+
+        Returns:
+            `NetworkOutput` with ``K = T - 1`` (no state) or ``K = T`` (state) steps.
+        """
+        if images.dim() != 5 or images.shape[2] != 3:
+            raise ValueError(f"images must be (B, T, 3, H, W), got {tuple(images.shape)}")
+        if state is None:
+            if images.shape[1] < 2:
+                raise ValueError(
+                    f"a window needs T >= 2 frames without a state, got {tuple(images.shape)}"
+                )
+            state = self.start(images[:, 0])
+            images = images[:, 1:]
+        elif images.shape[1] < 1 or state.last_image.shape != images[:, 0].shape:
+            raise ValueError(
+                f"images {tuple(images.shape)} do not continue a stream of frames "
+                f"{tuple(state.last_image.shape)}"
+            )
+        features = self.encode(images, state.last_image)
+        steps: list[StepOutput] = []
+        for k in range(features.shape[1]):
+            out, state = self.step(features[:, k], state)
+            steps.append(out)
+        state.last_image = images[:, -1]
+        return _stack(steps, state)
+
+
+def _stack(steps: list[StepOutput], state: NetworkState) -> NetworkOutput:
+    def stacked(values: list[Tensor | None]) -> Tensor | None:
+        return None if values[0] is None else torch.stack(values, 1)  # type: ignore[arg-type]
+
+    att = [s.attention for s in steps]
+    return NetworkOutput(
+        rel=torch.stack([s.rel for s in steps], 1),
+        abs=torch.stack([s.abs for s in steps], 1),
+        memory_mask=torch.stack([s.memory_mask for s in steps], 1),
+        stored=torch.stack([s.stored for s in steps], 1),
+        attention=stacked([a.temporal if a is not None else None for a in att]),
+        spatial=stacked([a.spatial if a is not None else None for a in att]),
+        spatial_obs=stacked([a.spatial_obs if a is not None else None for a in att]),
+        state=state,
+    )
+
+
+def _section(cfg: Mapping[str, Any], key: str) -> dict[str, Any]:
+    value = cfg.get(key)
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"model.{key} must be a mapping, got {value!r}")
+    return dict(value)
+
+
+def _build_refiner(
+    cfg: Mapping[str, Any], memory_channels: int, observation_channels: int
+) -> Refiner:
+    allowed = set(inspect.signature(Refiner).parameters) - {
+        "memory_channels",
+        "observation_channels",
+    }
+    unknown = sorted(set(cfg) - allowed)
+    if unknown:
+        raise ConfigError(
+            f"model.refiner: unknown keys {unknown}; expected some of {sorted(allowed)}"
+        )
+    return Refiner(memory_channels, observation_channels, **cfg)
+
+
+def build_network(model_cfg: Mapping[str, Any] | DictConfig) -> BeyondTrackingNet:
+    """Build `BeyondTrackingNet` from the resolved ``model`` config group.
+
+    Args:
+        model_cfg: keys ``encoder``, ``tracker``, ``memory``, ``attention`` (each ``name``
+            plus keyword arguments) and ``refiner`` (keyword arguments of `Refiner`).
+            With memory ``none`` the attention and refiner sections are not used.
+
+    Raises:
+        ConfigError: unknown keys or plugin names, or bad values.
+    """
+    if isinstance(model_cfg, DictConfig):
+        model_cfg = OmegaConf.to_container(model_cfg, resolve=True)  # type: ignore[assignment]
+    cfg = dict(model_cfg)
+    unknown = sorted(set(cfg) - set(MODEL_KEYS))
+    missing = [k for k in MODEL_KEYS if k not in cfg]
+    if unknown or missing:
+        raise ConfigError(
+            f"model config: unknown keys {unknown}, missing keys {missing}; "
+            f"expected {list(MODEL_KEYS)}"
+        )
+    encoder = ENCODERS.build(_section(cfg, "encoder"))
+    tracker = TRACKERS.build(_section(cfg, "tracker"), in_channels=encoder.out_channels)
+    policy = MEMORY_POLICIES.build(_section(cfg, "memory"))
+    if policy.slots == 0:
+        log.info(
+            "memory policy %r: tracking only, no attention or refiner built", cfg["memory"]["name"]
+        )
+        return BeyondTrackingNet(encoder, tracker, policy)
+    attention = ATTENTIONS.build(_section(cfg, "attention"))
+    refiner = _build_refiner(_section(cfg, "refiner"), tracker.out_channels, encoder.out_channels)
+    return BeyondTrackingNet(encoder, tracker, policy, attention, refiner)

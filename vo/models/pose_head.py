@@ -1,0 +1,46 @@
+"""The pose regressor ("SE(3) layer", paper 3.2 after Clark et al.): feature map -> 6-vector."""
+
+from __future__ import annotations
+
+from torch import Tensor, nn
+
+from vo.errors import ConfigError
+from vo.models.init import LEAKY_SLOPE, init_conv
+
+OUTPUT_STD = 0.01
+"""Std of the output layer's initial weights: the first predictions are small motions, so
+the first losses and gradients are of the scale of real frame-to-frame motion."""
+
+
+class PoseHead(nn.Module):
+    """``(B, C, h, w)`` -> ``(B, 6)`` pose 6-vector ``[t (m), w (rad)]``.
+
+    A 3x3 conv with LeakyReLU, global average pooling (any image size works, as the paper
+    requires) and a linear layer. How the paper's SE(3) layer reduces the map is not
+    stated; averaging is the size-agnostic choice.
+
+    Args:
+        in_channels: channels of the input map.
+        hidden_channels: channels of the conv before pooling.
+    """
+
+    def __init__(self, in_channels: int, hidden_channels: int = 128) -> None:
+        super().__init__()
+        if (
+            not isinstance(hidden_channels, int)
+            or isinstance(hidden_channels, bool)
+            or hidden_channels < 1
+        ):
+            raise ConfigError(
+                f"pose head hidden_channels={hidden_channels!r}: expected a positive integer"
+            )
+        self.conv = nn.Conv2d(in_channels, hidden_channels, 3, padding=1)
+        self.act = nn.LeakyReLU(LEAKY_SLOPE)
+        self.fc = nn.Linear(hidden_channels, 6)
+        init_conv(self.conv)
+        nn.init.normal_(self.fc.weight, std=OUTPUT_STD)
+        nn.init.zeros_(self.fc.bias)
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Regress a pose: ``(B, C, h, w)`` -> ``(B, 6)``."""
+        return self.fc(self.act(self.conv(x)).mean((2, 3)))

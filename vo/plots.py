@@ -1,0 +1,140 @@
+"""Figures of evaluation results: top-view trajectories and drift against length and speed.
+
+Figures are built on matplotlib's Agg canvas without ``pyplot``, so plotting never needs a
+display and never touches global figure state (safe in tests, workers and on servers).
+`save_figure` writes a PNG atomically and refuses to overwrite an earlier result.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from vo.files import atomic_write_bytes
+from vo.metrics.kitti import KittiDrift
+from vo.metrics.validation import as_positions
+
+PLANES: dict[str, tuple[int, int]] = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
+"""Top-view planes as (horizontal, vertical) axis indices. KITTI's cameras look along +z
+with y down, so its ground plane is ``xz``; TUM's motion-capture frame has z up: ``xy``."""
+
+KMH_PER_MS = 3.6
+"""The devkit plots speed in km/h."""
+
+
+def _figure(width: float, height: float) -> Figure:
+    figure = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _labelled(estimates: np.ndarray | Mapping[str, np.ndarray], name: str) -> dict[str, np.ndarray]:
+    if isinstance(estimates, Mapping):
+        return {
+            str(label): as_positions(value, f"{name} {label!r}")
+            for label, value in estimates.items()
+        }
+    return {name: as_positions(estimates, name)}
+
+
+def plot_trajectory(
+    gt: np.ndarray,
+    estimates: np.ndarray | Mapping[str, np.ndarray],
+    plane: str = "xz",
+    title: str | None = None,
+) -> Figure:
+    """Top view of estimated trajectories over the ground truth.
+
+    Args:
+        gt: ``(N, 4, 4)`` poses or ``(N, 3)`` positions of the ground truth (metres).
+        estimates: one estimate (same forms, e.g. already aligned) or ``{label: estimate}``.
+        plane: ``"xz"`` for KITTI, ``"xy"`` for TUM, or ``"yz"``.
+        title: axes title.
+
+    Returns:
+        The figure: ground truth first, then one line per estimate, start marked, equal
+        axis scales.
+    """
+    if plane not in PLANES:
+        raise ValueError(f"unknown plane {plane!r}; expected one of {', '.join(PLANES)}")
+    h, v = PLANES[plane]
+    figure = _figure(6.0, 6.0)
+    axes = figure.add_subplot()
+    gt_xyz = as_positions(gt, "ground truth")
+    axes.plot(gt_xyz[:, h], gt_xyz[:, v], color="black", linestyle="--", label="ground truth")
+    for label, xyz in _labelled(estimates, "estimate").items():
+        axes.plot(xyz[:, h], xyz[:, v], label=label)
+    axes.plot(
+        gt_xyz[0, h], gt_xyz[0, v], marker="o", color="black", linestyle="none", label="start"
+    )
+    axes.set_xlabel(f"{plane[0]} [m]")
+    axes.set_ylabel(f"{plane[1]} [m]")
+    axes.set_aspect("equal", adjustable="datalim")
+    axes.grid(True, alpha=0.3)
+    axes.legend()
+    if title:
+        axes.set_title(title)
+    return figure
+
+
+def plot_drift(drifts: KittiDrift | Mapping[str, KittiDrift], against: str = "length") -> Figure:
+    """Translation and rotation drift against segment length or speed (paper's Figure 5).
+
+    Args:
+        drifts: one `KittiDrift` or ``{label: drift}`` to compare methods.
+        against: ``"length"`` (x: path length in m) or ``"speed"`` (x: km/h, as the devkit).
+
+    Returns:
+        A figure with two axes: translation error (%) and rotation error (deg/100 m), one
+        line per drift; bins with fewer than 3 segments (NaN) are left out, as the devkit.
+    """
+    if against not in ("length", "speed"):
+        raise ValueError(f"unknown x axis {against!r}; expected 'length' or 'speed'")
+    labelled = dict(drifts) if isinstance(drifts, Mapping) else {"estimate": drifts}
+    figure = _figure(10.0, 4.0)
+    trans_axes, rot_axes = figure.subplots(1, 2)
+    for label, drift in labelled.items():
+        bins = drift.by_length if against == "length" else drift.by_speed
+        x = bins.centres if against == "length" else bins.centres * KMH_PER_MS
+        keep = np.isfinite(bins.t_rel)
+        trans_axes.plot(x[keep], bins.t_rel[keep], marker="o", label=label)
+        rot_axes.plot(x[keep], bins.r_rel[keep], marker="o", label=label)
+    quantity = "path length" if against == "length" else "speed"
+    xlabel = "path length [m]" if against == "length" else "speed [km/h]"
+    for axes, ylabel in (
+        (trans_axes, "translation error [%]"),
+        (rot_axes, "rotation error [deg/100 m]"),
+    ):
+        axes.set_xlabel(xlabel)
+        axes.set_ylabel(ylabel)
+        axes.grid(True, alpha=0.3)
+        axes.legend()
+    trans_axes.set_title(f"Translation against {quantity}")
+    rot_axes.set_title(f"Rotation against {quantity}")
+    return figure
+
+
+def save_figure(figure: Figure, path: str | Path, overwrite: bool = False, dpi: int = 150) -> Path:
+    """Write ``figure`` as a PNG through a temporary file and an atomic rename.
+
+    Args:
+        figure: the figure to save.
+        path: destination ``.png`` file; its folder is created.
+        overwrite: replace an existing file (otherwise `FileExistsError`).
+        dpi: resolution in dots per inch.
+
+    Returns:
+        ``path``.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"{path}: figures are saved as PNG; expected a .png file name")
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    atomic_write_bytes(path, buffer.getvalue(), overwrite=overwrite)
+    return path

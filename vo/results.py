@@ -1,0 +1,148 @@
+"""Markdown result tables in the layout of the paper's Table 1 (KITTI) and Table 3 (TUM).
+
+Inputs are plain dicts, as ``metrics.json`` holds them:
+
+- KITTI: ``{method: {sequence: {"t_rel": %, "r_rel": deg/100 m, ...}}}``.
+- TUM: ``{sequence: {variant: translational RMSE}}``; ``None`` marks a failed run (the
+  paper's "X").
+
+A cell a method does not have is shown as "–". The best value of each column is bold when
+there are several rows, as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+MISSING = "–"
+"""Cell text for a result that was not computed."""
+
+FAILED = "X"
+"""Cell text for a run that failed (the paper's mark for lost tracking)."""
+
+KITTI_KEYS: tuple[str, str] = ("t_rel", "r_rel")
+"""The two numbers a KITTI cell pair shows: translation (%) and rotation (deg/100 m)."""
+
+
+def _number(value: object, where: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where} is {value!r}; expected a number or None (failed run)")
+    if not math.isfinite(value):
+        raise ValueError(f"{where} is {value!r}; expected a finite number or None")
+    return float(value)
+
+
+def _row(cells: Sequence[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def _format(values: list[float | str | None], digits: int, bold: bool) -> list[str]:
+    """Format one column; the smallest number is bold when ``bold``."""
+    numbers = [v for v in values if isinstance(v, float)]
+    best = min(numbers) if bold and len(numbers) > 1 else None
+    out = []
+    for value in values:
+        if isinstance(value, str):
+            out.append(value)
+        elif value is None:
+            out.append(FAILED)
+        else:
+            text = f"{value:.{digits}f}"
+            out.append(f"**{text}**" if best is not None and f"{best:.{digits}f}" == text else text)
+    return out
+
+
+def kitti_table(
+    results: Mapping[str, Mapping[str, Mapping[str, float]]],
+    sequences: Sequence[str] | None = None,
+    digits: int = 2,
+    bold_best: bool = True,
+) -> str:
+    """Table 1: rows are methods, columns each sequence's t_rel / r_rel, then their average.
+
+    The "Avg" pair is the mean of the per-sequence values, as in the paper's Table 1 (e.g.
+    its "Ours" row: 3.47 = mean of 3.32, 2.96, 2.59, 4.93, 3.07, 3.94); it is not the
+    devkit's average over all segments of all sequences. A method missing a sequence has
+    "–" there and in its average.
+
+    Args:
+        results: ``{method: {sequence: {"t_rel": ..., "r_rel": ...}}}``.
+        sequences: column order; default: every sequence any method has, sorted.
+        digits: decimals shown.
+        bold_best: bold the smallest value of each column.
+
+    Returns:
+        A Markdown table (one header row of ``"03 t_rel"``-style names, then one per method).
+    """
+    if not results:
+        raise ValueError("no KITTI results to tabulate (expected {method: {sequence: {...}}})")
+    if sequences is None:
+        sequences = sorted({seq for per_seq in results.values() for seq in per_seq})
+    columns: list[list[float | str | None]] = []
+    for seq in sequences:
+        for key in KITTI_KEYS:
+            column: list[float | str | None] = []
+            for method, per_seq in results.items():
+                if seq not in per_seq:
+                    column.append(MISSING)
+                    continue
+                if key not in per_seq[seq]:
+                    raise ValueError(
+                        f"results[{method!r}][{seq!r}] has no {key!r}; expected keys {KITTI_KEYS}"
+                    )
+                column.append(_number(per_seq[seq][key], f"results[{method!r}][{seq!r}][{key!r}]"))
+            columns.append(column)
+    for k in range(len(KITTI_KEYS)):
+        average: list[float | str | None] = []
+        for row in range(len(results)):
+            cells = [columns[2 * s + k][row] for s in range(len(sequences))]
+            numbers = [c for c in cells if isinstance(c, float)]
+            complete = bool(numbers) and len(numbers) == len(cells)
+            average.append(sum(numbers) / len(numbers) if complete else MISSING)
+        columns.append(average)
+    formatted = [_format(column, digits, bold_best) for column in columns]
+    header = ["Method"] + [f"{seq} {key}" for seq in [*sequences, "Avg"] for key in KITTI_KEYS]
+    lines = [_row(header), _row(["---"] + ["---:"] * (len(header) - 1))]
+    for row, method in enumerate(results):
+        lines.append(_row([str(method)] + [column[row] for column in formatted]))
+    return "\n".join(lines) + "\n"
+
+
+def tum_table(
+    results: Mapping[str, Mapping[str, float | None]],
+    variants: Sequence[str] | None = None,
+    frames: Mapping[str, int] | None = None,
+    digits: int = 3,
+    bold_best: bool = True,
+) -> str:
+    """Table 3: rows are sequences, columns variants, cells translational RMSE.
+
+    Args:
+        results: ``{sequence: {variant: rmse or None}}`` (``None``: the run failed, "X").
+        variants: column order; default: every variant in order of first appearance.
+        frames: optional ``{sequence: frame count}`` shown as a "Frames" column.
+        digits: decimals shown.
+        bold_best: bold the smallest value of each row (best variant per sequence).
+
+    Returns:
+        A Markdown table.
+    """
+    if not results:
+        raise ValueError("no TUM results to tabulate (expected {sequence: {variant: rmse}})")
+    if variants is None:
+        variants = list(dict.fromkeys(v for per_var in results.values() for v in per_var))
+    header = ["Sequence"] + (["Frames"] if frames is not None else []) + list(variants)
+    lines = [_row(header), _row(["---"] + ["---:"] * (len(header) - 1))]
+    for seq, per_var in results.items():
+        values: list[float | str | None] = [
+            _number(per_var[v], f"results[{seq!r}][{v!r}]") if v in per_var else MISSING
+            for v in variants
+        ]
+        cells = [str(seq)]
+        if frames is not None:
+            cells.append(str(frames[seq]) if seq in frames else MISSING)
+        lines.append(_row(cells + _format(values, digits, bold_best)))
+    return "\n".join(lines) + "\n"
