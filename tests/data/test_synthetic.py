@@ -154,6 +154,14 @@ def test_same_seed_same_bytes(kitti_set: Path, tum_set: Path, tmp_path: Path) ->
         assert len(match) == count and mismatch == errors == []
 
 
+@pytest.mark.slow
+def test_parallel_workers_write_the_same_files(tum_set: Path, tmp_path: Path) -> None:
+    again = generate(tmp_path / "parallel", "tum", 2, FRAMES, SEED, H, W, workers=2)
+    files = _files(tum_set)
+    assert _files(again) == files
+    assert filecmp.cmpfiles(tum_set, again, [str(p) for p in files], shallow=False)[1:] == ([], [])
+
+
 def test_seeds_and_sequences_differ(kitti_set: Path, tum_set: Path, tmp_path: Path) -> None:
     other = generate(tmp_path / "other", "tum", 1, 2, SEED + 1, H, W)
     room = "synthetic_room_00/groundtruth.txt"

@@ -127,9 +127,11 @@ def test_training_windows_every_start_and_step(tmp_path: Path) -> None:
     stepped = training_windows(seqs, 5, 2, 5, True)
     assert stepped.tolist() == [[0, 0, 5], [0, 5, 5], [0, 10, 2], [1, 0, 4]]
     ds = _dataset(seqs, stepped, seq_len=5, stride=2)
-    torch.manual_seed(0)
-    firsts = {int(ds[2]["frame_idx"][0]) for _ in range(40)}
+    # Draw numbers epoch * len + index: window 2 in 40 epochs takes both offsets, and one
+    # draw always takes the same (its randomness is seeded by the draw, not the process).
+    firsts = {int(ds[2 + epoch * len(ds)]["frame_idx"][0]) for epoch in range(40)}
     assert firsts == {10, 11}
+    assert torch.equal(ds[2 + 7 * len(ds)]["frame_idx"], ds[2 + 7 * len(ds)]["frame_idx"])
     assert ds.sequence_ranges() == [range(0, 3), range(3, 4)]
 
 

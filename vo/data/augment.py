@@ -79,14 +79,14 @@ class WindowAugment:
         """Whether any augmentation can happen."""
         return self.reverse_prob > 0 or self.jitter_prob > 0
 
-    def draw_reverse(self) -> bool:
-        """Whether the next window is reversed."""
-        return self.reverse_prob > 0 and float(torch.rand(())) < self.reverse_prob
+    def draw_reverse(self, rng: torch.Generator | None = None) -> bool:
+        """Whether the next window is reversed (drawn from ``rng``, or torch's global RNG)."""
+        return self.reverse_prob > 0 and float(torch.rand((), generator=rng)) < self.reverse_prob
 
-    def jitter(self, images: np.ndarray) -> np.ndarray:
+    def jitter(self, images: np.ndarray, rng: torch.Generator | None = None) -> np.ndarray:
         """Jitter a window ``(T, 3, H, W)`` float32 in [0, 1] with probability ``jitter_prob``."""
-        if not (self.jitter_prob > 0 and float(torch.rand(())) < self.jitter_prob):
+        if not (self.jitter_prob > 0 and float(torch.rand((), generator=rng)) < self.jitter_prob):
             return images
         low_high = torch.tensor([self.brightness, self.contrast, self.saturation])
-        b, c, s = (1.0 + (2.0 * torch.rand(3) - 1.0) * low_high).tolist()
+        b, c, s = (1.0 + (2.0 * torch.rand(3, generator=rng) - 1.0) * low_high).tolist()
         return adjust_saturation(adjust_contrast(adjust_brightness(images, b), c), s)

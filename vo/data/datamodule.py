@@ -9,7 +9,7 @@ decoded-frame caches, and serves training windows (shuffled) and evaluation wind
 Distributed evaluation: whole-sequence metrics need every window of a sequence on one
 process. Val/test loaders use `SequenceSampler`, which gives each rank whole sequences.
 It subclasses `DistributedSampler` so that Lightning never wraps it in another one, and
-the training loader brings its own `DistributedSampler` when a process group is up, so
+the training loader brings its own sharded `EpochSampler` when a process group is up, so
 the module works with the Trainer's ``use_distributed_sampler`` either on or off (the
 project's trainer configs set it off).
 """
@@ -33,6 +33,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 
 from vo.data.augment import WindowAugment
 from vo.data.cache import ensure_frames
+from vo.data.sampling import EpochSampler, ResumableLoader
 from vo.data.sequence import SPLITS, Sequence, SequenceSource
 from vo.data.windows import (
     WindowDataset,
@@ -336,6 +337,8 @@ class VODataModule(L.LightningDataModule):
                 self.std,
                 augment=self.augment if split == "train" else None,
                 cache_files=self._cache_files(split),
+                # Lightning's seed_everything exports the run's seed; every rank shares it.
+                seed=int(os.environ.get("PL_GLOBAL_SEED", 0)),
             )
             log.info("%s: %d windows over %s", split, len(windows), [s.name for s in seqs])
 
@@ -345,9 +348,15 @@ class VODataModule(L.LightningDataModule):
             self.setup({"train": "fit", "val": "validate", "test": "test"}[split])
         return self._datasets[split]
 
-    def _loader(self, dataset: WindowDataset, batch_size: int, **kwargs: Any) -> DataLoader:
+    def _loader(
+        self,
+        dataset: WindowDataset,
+        batch_size: int,
+        loader: type[DataLoader] = DataLoader,
+        **kwargs: Any,
+    ) -> DataLoader:
         workers = self.num_workers
-        return DataLoader(
+        return loader(
             dataset,
             batch_size=batch_size,
             num_workers=workers,
@@ -357,21 +366,21 @@ class VODataModule(L.LightningDataModule):
             **kwargs,
         )
 
-    def train_dataloader(self) -> DataLoader:
-        """Shuffled training windows, full batches only (sharded under DDP)."""
+    def train_dataloader(self) -> ResumableLoader:
+        """Shuffled training windows, full batches only, sharded under DDP, in an order a
+        resumed run reproduces (`vo.data.sampling`)."""
         dataset = self.dataset("train")
         if len(dataset) < self.batch_size:
             raise ConfigError(
                 f"{len(dataset)} training windows cannot fill data.batch_size="
                 f"{self.batch_size}; lower it or add training sequences"
             )
-        sampler = None
+        rank, world = 0, 1
         if dist.is_available() and dist.is_initialized():
-            # Lightning's own injected sampler uses the same seed, so every rank agrees.
-            seed = int(os.environ.get("PL_GLOBAL_SEED", 0))
-            sampler = DistributedSampler(dataset, shuffle=True, seed=seed)
+            rank, world = dist.get_rank(), dist.get_world_size()
+        sampler = EpochSampler(len(dataset), dataset.seed, rank, world)
         return self._loader(
-            dataset, self.batch_size, sampler=sampler, shuffle=sampler is None, drop_last=True
+            dataset, self.batch_size, loader=ResumableLoader, sampler=sampler, drop_last=True
         )
 
     def val_dataloader(self) -> DataLoader:

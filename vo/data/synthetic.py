@@ -35,8 +35,14 @@ at. The first image precedes the ground truth by about 73 ms, as in the real fr3
 so a loader must drop it (``frames`` counts the images that have a pose; ``rgb.txt`` has
 ``frames + 1`` lines).
 
-The same ``seed`` gives byte-identical files; sequences of one dataset differ (each has
-its own random stream). `ensure_dataset` generates a dataset once and reuses it.
+Cameras: square pixels, principal point at the image centre, focal 0.578 x width for
+KITTI (about KITTI's 82 degree field of view) and 0.808 x width for TUM (fr1's 517 px at
+640); images are rendered at the requested size, so nothing is resampled.
+
+The same ``seed`` gives byte-identical files (with the same numpy, OpenCV and zlib);
+sequences of one dataset differ (each has its own random streams), and a sequence does not
+depend on how many others are generated with it or in which process. `ensure_dataset`
+generates a dataset once and reuses it.
 """
 
 from __future__ import annotations
@@ -317,6 +323,7 @@ def ensure_dataset(
             shutil.rmtree(tmp, ignore_errors=True)
             raise
     _check_manifest(root, wanted)
+    log.info("synthetic dataset ready in %s", root)
     return root
 
 

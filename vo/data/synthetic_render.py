@@ -349,6 +349,9 @@ class Look:
 SMALL_FACE_PIXELS = 1500
 """Faces whose screen box has at most this many pixels are ray-cast together in one batch."""
 
+SHADE_BAND_PIXELS = 1 << 16
+"""Pixels shaded at a time (whole rows): bands small enough to keep temporaries in cache."""
+
 
 class Renderer:
     """Renders a fixed scene from any camera pose.
@@ -449,7 +452,8 @@ class Renderer:
         with np.errstate(divide="ignore", invalid="ignore"):
             depth, face, u, v, num = self._raycast(rot, cam)
             image = self._shade(rot, cam, depth, face, u, v, num, rng)
-        depth = np.where(self._inf_ext[face], np.float32(np.inf), depth)
+        if self.faces.at_infinity.any():
+            depth = np.where(np.take(self._inf_ext, face), np.float32(np.inf), depth)
         return RenderedFrame(image=image, depth=depth, face=face)
 
     def _raycast(
@@ -491,7 +495,8 @@ class Renderer:
         # terms are linear in x and y: n . d = g0 x + g1 y + g2, likewise for u and v.
         m = rot @ self._kinv
         rel = cam - origin[cand]
-        coef = np.empty((cand.size, 14))
+        # Columns: n.M (3), u.M / tile (3), v.M / tile (3), num, u0, v0, face index.
+        coef = np.empty((cand.size, 13))
         coef[:, 0:3] = normal[cand] @ m
         coef[:, 3:6] = (f.axis_u[cand] @ m) / f.tile[cand, :1]
         coef[:, 6:9] = (f.axis_v[cand] @ m) / f.tile[cand, 1:]
@@ -501,7 +506,6 @@ class Renderer:
         coef[:, 11] = np.einsum("ij,ij->i", f.axis_v[cand], rel) / f.tile[cand, 1]
         coef[:, 11] += f.offset[cand, 1]
         coef[:, 12] = cand
-        coef[:, 13] = 0
 
         zbuf = np.full((h, w), np.inf, dtype=np.float32)
         fbuf = np.full((h, w), -1, dtype=np.int32)
@@ -578,16 +582,17 @@ class Renderer:
         rep = np.repeat(table.T.astype(np.float32), area, axis=1)
         start = np.repeat(np.cumsum(area) - area, area)
         local = (np.arange(rep.shape[1]) - start).astype(np.float32)
-        row = np.floor(local / rep[20])
-        x = rep[18] + local - row * rep[20]
-        y = rep[19] + row
+        # Rows 0-12 are `coef`'s columns, then u lo, v lo, u hi, v hi, box x0, y0, width.
+        row = np.floor(local / rep[19])
+        x = rep[17] + local - row * rep[19]
+        y = rep[18] + row
         z = rep[9] / (rep[0] * x + rep[1] * y + rep[2])
         u = (rep[3] * x + rep[4] * y + rep[5]) * z + rep[10]
         v = (rep[6] * x + rep[7] * y + rep[8]) * z + rep[11]
         pix = y.astype(np.int64) * w + x.astype(np.int64)
         zflat = zbuf.reshape(-1)
         ok = (z > self.near) & (z < zflat[pix])
-        ok &= (u >= rep[14]) & (u <= rep[16]) & (v >= rep[15]) & (v <= rep[17])
+        ok &= (u >= rep[13]) & (u <= rep[15]) & (v >= rep[14]) & (v <= rep[16])
         sel = np.flatnonzero(ok)
         pix, z = pix[sel], z[sel]
         np.minimum.at(zflat, pix, z)
@@ -608,8 +613,11 @@ class Renderer:
         num: np.ndarray,
         rng: np.random.Generator | None,
     ) -> np.ndarray:
-        """Texture, light, haze, vignetting and noise: ``(H, W, 3)`` uint8 RGB."""
-        atlas = self.atlas
+        """Texture, light, haze, vignetting and noise: ``(H, W, 3)`` uint8 RGB.
+
+        Works through bands of `SHADE_BAND_PIXELS` pixels so that the many per-pixel
+        temporaries stay in cache at large image sizes.
+        """
         look = self.look
         f = self.faces
         # Texels per pixel: a pixel covers z / (f sqrt|n . d|) metres of a plane (the
@@ -617,14 +625,53 @@ class Renderer:
         # n . d = num / z, so log2 texels = 1.5 log2 z - 0.5 log2(-num) - log2 f + density.
         shift = self._log_density - 0.5 * np.log2(np.maximum(-num[:-1], 1e-9))
         shift -= np.log2(self._focal)
-        level = np.log2(np.minimum(depth, np.float32(1e6))) * np.float32(1.5)
-        level += np.take(np.append(shift, 0.0).astype(np.float32), face)
+        tables = {
+            "shift": np.append(shift, 0.0).astype(np.float32),
+            "gain": np.append(f.shade, 1.0).astype(np.float32),
+            "fog": (np.where(self._inf_ext, look.sky_haze, 1.0) / -look.haze_distance).astype(
+                np.float32
+            ),
+        }
+        h, w = face.shape
+        out = np.empty((3, h, w), dtype=np.uint8)
+        rows = max(1, SHADE_BAND_PIXELS // w)
+        for r0 in range(0, h, rows):
+            band = slice(r0, min(h, r0 + rows))
+            colour = self._shade_band(
+                rot, cam, band, depth[band], face[band], u[band], v[band], num, tables
+            )
+            if rng is not None and look.noise_sigma > 0:
+                noise = np.frombuffer(rng.bytes(colour.size), dtype=np.uint8)
+                colour += cv2.LUT(noise.reshape(-1, w), self._noise_table).reshape(colour.shape)
+            np.clip(colour, 0, 255, out=colour)
+            colour += 0.5
+            out[:, band] = colour
+        return cv2.merge(list(out))
+
+    def _shade_band(
+        self,
+        rot: np.ndarray,
+        cam: np.ndarray,
+        band: slice,
+        depth: np.ndarray,
+        face: np.ndarray,
+        u: np.ndarray,
+        v: np.ndarray,
+        num: np.ndarray,
+        tables: dict[str, np.ndarray],
+    ) -> np.ndarray:
+        """Noise-free colours ``(3, b, W)`` float32 of the image rows ``band``."""
+        atlas = self.atlas
+        look = self.look
+        finite = np.minimum(depth, np.float32(1e6))
+        level = np.log2(finite) * np.float32(1.5)
+        level += np.take(tables["shift"], face)
         material = np.take(self._material_ext, face)
         paint = None
         if self.surface_map is not None:
             sel = np.flatnonzero(np.take(self._mapped_ext, face))
             if sel.size:
-                points, footprint = self._world_points(rot, cam, depth, num, face, sel)
+                points, footprint = self._world_points(rot, cam, band, finite, num, face, sel)
                 mu, mv, mm, cover = self.surface_map.lookup(points, footprint)
                 u.ravel()[sel], v.ravel()[sel] = mu, mv
                 material.ravel()[sel] = mm
@@ -644,40 +691,35 @@ class Renderer:
         if paint is not None:
             colour += (np.asarray(look.paint_colour, np.float32)[:, None, None] - colour) * paint
         # colour * shade * keep * vignette + haze * (1 - keep) * vignette, keep = exp(-d / D).
-        gain = np.take(np.append(f.shade, 1.0).astype(np.float32), face)
-        gain *= self._vignette
+        vignette = self._vignette[band]
+        gain = np.take(tables["gain"], face)
+        gain *= vignette
         if np.isfinite(look.haze_distance):
-            scale = np.where(self._inf_ext, look.sky_haze, 1.0) / -look.haze_distance
-            fog = np.take(scale.astype(np.float32), face)
-            fog *= np.minimum(depth, np.float32(1e6))
-            fog *= self._ray
+            fog = np.take(tables["fog"], face)
+            fog *= finite
+            fog *= self._ray[band]
             keep = cv2.exp(fog)
-            haze = (1 - keep) * self._vignette
+            haze = (1 - keep) * vignette
             gain *= keep
             colour *= gain
             colour += np.asarray(look.haze_colour, np.float32)[:, None, None] * haze
         else:
             colour *= gain
-        if rng is not None and look.noise_sigma > 0:
-            noise = np.frombuffer(rng.bytes(colour.size), dtype=np.uint8)
-            colour += cv2.LUT(noise.reshape(-1, colour.shape[-1]), self._noise_table).reshape(
-                colour.shape
-            )
-        np.clip(colour, 0, 255, out=colour)
-        colour += 0.5
-        return cv2.merge(list(colour.astype(np.uint8)))
+        return colour
 
     def _world_points(
         self,
         rot: np.ndarray,
         cam: np.ndarray,
+        band: slice,
         depth: np.ndarray,
         num: np.ndarray,
         face: np.ndarray,
         sel: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """World hit points ``(3, K)`` and footprints ``(K,)`` (metres) of flat pixels ``sel``."""
-        xx, yy = self._pixels
+        """World hit points ``(3, K)`` and footprints ``(K,)`` (metres) of the pixels ``sel``
+        (flat indices into the image rows ``band``)."""
+        xx, yy = (p[band] for p in self._pixels)
         x, y, z = xx.ravel()[sel], yy.ravel()[sel], depth.ravel()[sel]
         m = (rot @ self._kinv).astype(np.float32)
         c = cam.astype(np.float32)

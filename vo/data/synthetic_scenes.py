@@ -386,6 +386,8 @@ def _speed_profile(
         m = int(span / dt)
         targets[k : k + m] = value
         k += m
+    # Drivers never hold a speed exactly: the targets wander by a few percent.
+    targets *= 1 + 0.08 * _smooth_noise(rng, (3.0, 10.0))(t)
     gain, tau, a_up, a_down = 0.8, 0.5, rng.uniform(1.2, 2.2), 3.5
     s = np.zeros(n)
     v = np.zeros(n)

@@ -21,6 +21,7 @@ from torch.utils.data import Dataset
 from vo.data.augment import WindowAugment
 from vo.data.cache import open_frames
 from vo.data.images import load_frame, normalise, scale_intrinsics, to_unit
+from vo.data.sampling import draw_generator
 from vo.data.sequence import Sequence
 from vo.errors import DataError
 
@@ -116,6 +117,7 @@ class WindowDataset(Dataset):
         augment: training augmentation, or ``None``.
         cache_files: one frame-cache file per sequence (`vo.data.cache.ensure_frames`), or
             ``None`` to decode the image files at every access.
+        seed: base seed of the windows' random offsets and augmentation.
     """
 
     def __init__(
@@ -130,6 +132,7 @@ class WindowDataset(Dataset):
         std: Seq[float],
         augment: WindowAugment | None = None,
         cache_files: Seq[Path] | None = None,
+        seed: int = 0,
     ) -> None:
         if cache_files is not None and len(cache_files) != len(sequences):
             raise ValueError(f"{len(cache_files)} cache files for {len(sequences)} sequences")
@@ -143,6 +146,7 @@ class WindowDataset(Dataset):
         self.std = tuple(float(v) for v in std)
         self.augment = augment if augment is not None and augment.active else None
         self.cache_files = None if cache_files is None else list(cache_files)
+        self.seed = seed
         self.intrinsics = [
             torch.from_numpy(scale_intrinsics(s.intrinsics, s.image_size, (height, width))).float()
             for s in self.sequences
@@ -179,15 +183,19 @@ class WindowDataset(Dataset):
         )
 
     def __getitem__(self, index: int) -> dict[str, Any]:
-        seq_i, first, choices = (int(v) for v in self.windows[index])
-        start = first + (int(torch.randint(choices, ())) if choices > 1 else 0)
+        """Window ``index % len(self)``; ``index`` is a draw number of
+        `vo.data.sampling.EpochSampler` (or a plain index), and seeds the window's random
+        offset and augmentation so they do not depend on the worker or on a resume."""
+        rng = draw_generator(self.seed, index)
+        seq_i, first, choices = (int(v) for v in self.windows[index % len(self)])
+        start = first + (int(torch.randint(choices, (), generator=rng)) if choices > 1 else 0)
         idx = start + self.stride * np.arange(self.seq_len, dtype=np.int64)
-        reverse = self.augment is not None and self.augment.draw_reverse()
+        reverse = self.augment is not None and self.augment.draw_reverse(rng)
         if reverse:
             idx = idx[::-1].copy()
         images = to_unit(self.frames(seq_i, idx))
         if self.augment is not None:
-            images = self.augment.jitter(images)
+            images = self.augment.jitter(images, rng)
         seq = self.sequences[seq_i]
         sample: dict[str, Any] = {
             "images": torch.from_numpy(normalise(images, self.mean, self.std)),

@@ -1,0 +1,39 @@
+"""`python -m vo.plugins` and the registry's error for unknown names."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from vo.errors import ConfigError
+from vo.registry import ENCODERS, REGISTRIES, Registry
+
+
+def test_cli_lists_every_registry_and_plugin() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "vo.plugins"], capture_output=True, text=True, check=True
+    ).stdout
+    for group, registry in REGISTRIES.items():
+        assert f"{group} ({registry.kind}):" in out
+        for plugin in registry:
+            assert plugin.name in out and plugin.description in out
+    for name in ("flownets", "convlstm", "parallax", "spatial_temporal", "paper", "kitti"):
+        assert name in out
+
+
+def test_unknown_name_lists_names_and_closest_match() -> None:
+    with pytest.raises(
+        ConfigError, match=r"unknown encoder 'flownet'.*flownets, light.*'flownets'"
+    ):
+        ENCODERS.build({"name": "flownet"})
+
+
+def test_registry_refuses_duplicates_and_configs_without_name() -> None:
+    registry: Registry[object] = Registry("thing")
+    registry.register("a", "first")(dict)
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register("a", "second")(list)
+    with pytest.raises(ConfigError, match="needs a 'name' key"):
+        registry.build({"width": 1})
