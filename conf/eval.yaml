@@ -1,8 +1,11 @@
 # Evaluation entry point: `python -m vo.eval ckpt_path=PATH [data=kitti data.root=...]`.
-# The network is rebuilt from the checkpoint alone. The data config is the checkpoint's
-# unless a data group is chosen here (`data=kitti`), in which case that dataset's config is
-# used with the checkpoint's window length, stride, image size and normalisation (each can
-# still be overridden, e.g. data.seq_len=11).
+# The network is rebuilt from the checkpoint alone (weights_only=True). Data:
+# - no data group: the checkpoint's own data config (its test split); change a key of it
+#   with `+data.KEY=VALUE` (the `+` because this file declares no data node);
+# - `data=kitti|tum|synthetic`: that dataset's config, with the checkpoint's seq_len, stride,
+#   height, width, mean and std unless set on the command line (`data.seq_len=11`).
+# Every sequence of the split runs whole; outputs go to hydra.run.dir and are never
+# overwritten (vo/eval.py lists them).
 defaults:
   - paths: default
   - hydra: default
@@ -15,21 +18,31 @@ task_name: eval
 ckpt_path: ???
 # Which sequences to run: `test` (data.test_sequences) or `val` (data.val_sequences).
 split: test
-# Carry tracker/refiner states and the memory across the windows of a sequence (windows
-# still overlap by one frame); false restarts them at every window, as in training.
+# Carry the tracker state and the memory across windows (the refiner restarts at each
+# window: it predicts poses in its window's first frame). Runs frame by frame through
+# vo.streaming.StreamingVO; windows still overlap by one frame. false restarts the network
+# at every window, as in training.
 carry_state: false
-# Run the sequences frame by frame through the streaming API (vo.streaming.StreamingVO)
-# instead of in windows; gives the same trajectory as the windowed run.
+# Run frame by frame through vo.streaming.StreamingVO instead of in windows of seq_len
+# frames: the same trajectory, up to float32 round-off, except the frames after the last
+# regular window (the windowed run shifts its final window back to end on the last frame).
 streaming: false
 # Trajectory file format: kitti (12 numbers a row), tum (timestamped), or auto (the dataset's).
 format: auto
 # Umeyama alignment for ATE: se3 (metric-scale estimates), sim3 (monocular scale), scale, none.
 ate_align: se3
-# Windows per forward pass.
+# Windows per forward pass of the windowed evaluation.
 batch_size: 4
-# cpu, cuda, or auto (cuda when available).
+# cpu, cuda, cuda:N, or auto (cuda when available).
 device: auto
-# Write trajectory and error plots.
+# Row (Table 1) or column (Table 3) name of this model in table.md.
+label: Ours
+# Write trajectory and drift plots.
 plots: true
 # Show a progress bar per sequence.
 progress: true
+
+hydra:
+  # No .hydra/ folder: a second evaluation into the same run folder would rewrite it before
+  # failing; this run's resolved config is written to config.yaml instead, never overwritten.
+  output_subdir: null

@@ -1,34 +1,86 @@
-"""Loading checkpoints safely (``weights_only=True``) with errors that say what does not fit."""
+"""Loading checkpoints as untrusted files: ``weights_only=True``, and errors that say what
+does not fit.
+
+A checkpoint written by ``python -m vo.train`` holds tensors and plain containers only
+(its config as plain dicts, docs/ARCHITECTURE.md), so it loads with
+``torch.load(weights_only=True)``, which never runs code from the file. A file that holds
+any other pickled Python object is refused, and a checkpoint whose weights do not fit the
+network its own config builds is refused with the keys that do not fit.
+"""
 
 from __future__ import annotations
 
+import copy
+import logging
+import pickle
+import re
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from vo.errors import VOError
+from vo.errors import ConfigError, DataError
+
+log = logging.getLogger(__name__)
 
 MAX_LISTED = 12
-"""Keys named in a mismatch message before it summarises the rest."""
+"""Keys named per kind of mismatch before the message summarises the rest."""
+
+_UNSAFE_GLOBAL = re.compile(r"Unsupported global: GLOBAL (\S+)")
+"""How torch's weights-only unpickler names the object it refused to rebuild."""
 
 
-class CheckpointError(VOError):
-    """A checkpoint is missing, unreadable, or does not fit the network it should load into."""
+class CheckpointError(DataError):
+    """A checkpoint is missing, unreadable, unsafe, or does not fit its network."""
+
+    def __reduce__(self) -> tuple[type[CheckpointError], tuple[Path, str, int | None]]:
+        return (CheckpointError, (self.path, self.message, self.line))
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """``torch.load(path, weights_only=True)`` on the CPU: tensors and plain containers only,
-    so an untrusted file cannot run code."""
+    """Read a training checkpoint on the CPU without running code from it.
+
+    Args:
+        path: a ``.ckpt`` file written by ``python -m vo.train`` (Lightning format).
+
+    Returns:
+        The checkpoint dict; it has a ``state_dict``.
+
+    Raises:
+        CheckpointError: the file is missing, holds a pickled Python object other than
+            tensors and plain containers (refused: loading it could run code), cannot be
+            read as a PyTorch file, or has no ``state_dict``.
+    """
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"{path}: checkpoint not found")
+        raise CheckpointError(path, "checkpoint not found (expected a .ckpt file)")
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt or unsafe files
-        raise CheckpointError(f"{path}: cannot load as a weights-only checkpoint: {err}") from err
-    if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint:
-        raise CheckpointError(f"{path}: not a vo training checkpoint (no 'state_dict')")
+    except pickle.UnpicklingError as err:
+        unsafe = _UNSAFE_GLOBAL.search(str(err))
+        if unsafe is not None:
+            raise CheckpointError(
+                path,
+                f"refused: the file holds a pickled Python object ({unsafe.group(1)}), which "
+                "could run code when loaded; a vo checkpoint holds only tensors and plain "
+                "containers (it is read with weights_only=True). Do not load this file "
+                "unless you trust where it came from.",
+            ) from None
+        raise CheckpointError(
+            path, "cannot be read as a PyTorch checkpoint (corrupt, truncated or another file)"
+        ) from err
+    except Exception as err:
+        # A damaged file fails anywhere in torch.load: RuntimeError from the zip reader,
+        # EOFError, even IndexError from the weights-only unpickler on a truncated stream.
+        raise CheckpointError(
+            path, f"cannot be read as a PyTorch checkpoint (corrupt or truncated): {err}"
+        ) from err
+    if not isinstance(checkpoint, dict) or not isinstance(checkpoint.get("state_dict"), Mapping):
+        keys = sorted(checkpoint) if isinstance(checkpoint, dict) else type(checkpoint).__name__
+        raise CheckpointError(
+            path, f"not a vo training checkpoint: expected a 'state_dict' entry, found {keys}"
+        )
     return checkpoint
 
 
@@ -38,45 +90,94 @@ def _listed(keys: list[str]) -> str:
 
 
 def check_state_dict(
-    path: str | Path, found: dict[str, torch.Tensor], expected: dict[str, torch.Tensor]
+    path: str | Path, found: Mapping[str, torch.Tensor], expected: Mapping[str, torch.Tensor]
 ) -> None:
-    """Raise `CheckpointError` listing missing, unexpected and mis-shaped keys, if any."""
+    """Compare a checkpoint's weights with a network's, key by key.
+
+    Args:
+        path: the checkpoint (named in the message).
+        found: the checkpoint's ``state_dict``.
+        expected: the network's ``state_dict()``.
+
+    Raises:
+        CheckpointError: listing the keys the checkpoint misses, the keys it has that the
+            network has not, and the keys whose shapes differ (checkpoint vs network).
+    """
     missing = sorted(set(expected) - set(found))
     unexpected = sorted(set(found) - set(expected))
     shapes = sorted(
         f"{k} {tuple(found[k].shape)} vs {tuple(expected[k].shape)}"
         for k in set(found) & set(expected)
-        if found[k].shape != expected[k].shape
+        if tuple(found[k].shape) != tuple(expected[k].shape)
     )
-    if missing or unexpected or shapes:
-        parts = []
-        if missing:
-            parts.append(f"missing {len(missing)}: {_listed(missing)}")
-        if unexpected:
-            parts.append(f"unexpected {len(unexpected)}: {_listed(unexpected)}")
-        if shapes:
-            parts.append(f"shape (checkpoint vs network) {len(shapes)}: {_listed(shapes)}")
+    if not (missing or unexpected or shapes):
+        return
+    parts = []
+    if missing:
+        parts.append(f"missing {len(missing)} keys: {_listed(missing)}")
+    if unexpected:
+        parts.append(f"unexpected {len(unexpected)} keys: {_listed(unexpected)}")
+    if shapes:
+        parts.append(f"{len(shapes)} shape mismatches (checkpoint vs network): {_listed(shapes)}")
+    raise CheckpointError(
+        path,
+        "the weights do not fit the network of its stored config (another architecture); "
+        + "; ".join(parts)
+        + ". Expected the weights of the network that hyper_parameters.cfg describes.",
+    )
+
+
+def stored_config(path: str | Path, checkpoint: Mapping[str, Any]) -> dict[str, Any]:
+    """The run config saved in a checkpoint (``hyper_parameters.cfg``), as a private copy."""
+    try:
+        cfg = checkpoint["hyper_parameters"]["cfg"]
+    except (KeyError, TypeError):
         raise CheckpointError(
-            f"{path}: checkpoint does not fit this network's architecture; "
-            + "; ".join(parts)
-            + ". Use the config the checkpoint was trained with (its hyper_parameters.cfg)."
+            path, "no stored config (expected hyper_parameters.cfg, as vo.train writes)"
+        ) from None
+    if not isinstance(cfg, Mapping) or not all(k in cfg for k in ("model", "loss", "data")):
+        got = sorted(cfg) if isinstance(cfg, Mapping) else type(cfg).__name__
+        raise CheckpointError(
+            path, f"hyper_parameters.cfg has {got}; expected a run config with model, loss, data"
         )
+    return copy.deepcopy(dict(cfg))
 
 
 def load_module(path: str | Path, device: torch.device | str = "cpu") -> Any:
     """Rebuild the `vo.module.VOModule` of a checkpoint from the checkpoint alone.
 
-    The network is built from the plain config stored in the checkpoint, then the weights
-    are checked key by key against it before loading.
+    The network is built from the config stored in the checkpoint, its weights are checked
+    key by key against that network, then loaded. The encoder's ``pretrained`` file is not
+    read: the checkpoint's weights replace it, and the file need not exist where the
+    checkpoint is evaluated.
+
+    Args:
+        path: the checkpoint.
+        device: where to put the module.
+
+    Returns:
+        The module in eval mode; ``module.cfg`` is the stored config.
+
+    Raises:
+        CheckpointError: see `read_checkpoint`, `check_state_dict`; or a stored config that
+            does not build a network.
     """
-    from vo.module import VOModule
+    from vo.module import VOModule  # imports Lightning; only needed here
 
     checkpoint = read_checkpoint(path)
+    cfg = stored_config(path, checkpoint)
+    encoder = cfg["model"].get("encoder")
+    if isinstance(encoder, dict) and encoder.get("pretrained") is not None:
+        log.info(
+            "%s: not reading encoder.pretrained=%s (weights come from the checkpoint)",
+            path,
+            encoder["pretrained"],
+        )
+        encoder["pretrained"] = None
     try:
-        cfg = checkpoint["hyper_parameters"]["cfg"]
-    except (KeyError, TypeError):
-        raise CheckpointError(f"{path}: no stored config (hyper_parameters.cfg)") from None
-    module = VOModule(cfg)
+        module = VOModule(cfg)
+    except ConfigError as err:
+        raise CheckpointError(path, f"its stored config does not build a network: {err}") from err
     check_state_dict(path, checkpoint["state_dict"], module.state_dict())
     module.load_state_dict(checkpoint["state_dict"])
     return module.to(device).eval()

@@ -1,24 +1,39 @@
 """``python -m vo.eval ckpt_path=PATH [data=kitti data.root=...]``: evaluate a checkpoint.
 
-Every sequence of the split runs whole: windows of ``seq_len`` frames that overlap by one
-frame, chained into one trajectory, or frame by frame through `vo.streaming.StreamingVO`
-(``streaming=true``, or ``carry_state=true`` to keep states and memory across windows). The
-run folder receives, and never overwrites:
+The network is rebuilt from the checkpoint alone (`vo.checkpoints.load_module`). Every
+sequence of the split runs whole: windows of ``seq_len`` frames that overlap by one frame,
+chained into one trajectory (`vo.trajectory.chain_windows`), or frame by frame through
+`vo.streaming.StreamingVO` (``streaming=true``; ``carry_state=true`` also streams, keeping
+the tracker state and the memory across windows). The data config is the checkpoint's, or
+the chosen ``data=...`` group with the checkpoint's window length, stride, image size and
+normalisation unless those are set on the command line (`eval_data_config`). It runs on
+``device`` (``auto``: CUDA when available) with a progress bar per sequence.
 
+The run folder (``hydra.run.dir``) receives, and an evaluation never overwrites:
+
+- ``config.yaml``: this evaluation's resolved config, with the data config it used;
 - ``trajectories/<seq>.txt``: the estimate, KITTI (12 numbers a row) or TUM format, which
-  ``evo`` reads; ``trajectories/<seq>_gt.txt``: the ground truth of the same frames;
-- ``metrics.json``: per sequence and pooled KITTI drift, ATE and RPE (1 frame);
-- ``table.md``: the paper's Table 1 layout (KITTI) or Table 3 (TUM);
-- ``plots/<seq>_trajectory.png``, ``plots/<seq>_drift_length.png`` and
-  ``plots/<seq>_drift_speed.png`` (the drift plots when the sequence has 100 m segments).
+  ``evo`` reads; ``trajectories/<seq>_gt.txt``: the ground truth of the same frames. The
+  estimate starts at the first ground-truth pose (the identity for KITTI), or at the
+  identity for a sequence without ground truth;
+- ``metrics.json``: per sequence and pooled KITTI drift (devkit), ATE (``ate_align``) and
+  1-frame RPE; the pooled drift averages every segment of every sequence, as the devkit;
+- ``table.md``: the paper's Table 1 layout (KITTI-like data: t_rel / r_rel per sequence and
+  their mean) or Table 3 (TUM: ATE RMSE and frame count per sequence); a sequence shorter
+  than 100 m has no drift segment and shows "–";
+- ``plots/<seq>_trajectory.png`` (top view with the ground truth), and
+  ``plots/<seq>_drift_length.png`` / ``plots/<seq>_drift_speed.png`` where the sequence has
+  a segment bin with the devkit's 3 segments of 100 m or more (``all_drift_*.png`` pools
+  the sequences); ``metrics.json`` says why a plot was skipped.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,18 +41,30 @@ import hydra
 import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf.errors import MissingMandatoryValue
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
 from vo.checkpoints import load_module
-from vo.config import to_plain
+from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
 from vo.data.images import normalise, to_unit
-from vo.data.sequence import Sequence
+from vo.data.windows import WindowDataset
 from vo.errors import ConfigError
 from vo.files import atomic_write_text
-from vo.metrics import ate, kitti_drift, rpe
+from vo.metrics import (
+    ALIGNMENTS,
+    KittiDrift,
+    ate,
+    concat_segments,
+    error_stats,
+    kitti_drift,
+    rpe,
+    summarise_drift,
+    trajectory_distances,
+)
 from vo.models.network import BeyondTrackingNet
 from vo.module import window_poses
 from vo.plots import plot_drift, plot_trajectory, save_figure
@@ -49,194 +76,249 @@ from vo.trajectory import chain_windows
 log = logging.getLogger(__name__)
 
 KEPT_FROM_CHECKPOINT = ("seq_len", "stride", "height", "width", "mean", "std")
-"""Data keys that describe how the network was trained; a new dataset config keeps them."""
+"""Data keys that describe how the network was trained; a chosen data group keeps them."""
+
+OUTPUTS = ("config.yaml", "metrics.json", "table.md", "trajectories", "plots")
+"""What an evaluation writes into its run folder; any of them there means an earlier one."""
+
+FORMATS = ("auto", "kitti", "tum")
+"""Values of ``format``: the dataset's own, or either file format."""
+
+
+def data_overrides(overrides: Sequence[str]) -> set[str]:
+    """Top-level data keys set on the command line.
+
+    Args:
+        overrides: Hydra's task overrides (``HydraConfig.get().overrides.task``).
+
+    Returns:
+        ``{"seq_len"}`` for ``data.seq_len=5``, ``+data.seq_len=5`` or ``++data.seq_len=5``
+        (``data.cache.enabled=true`` gives ``cache``); the group choice ``data=kitti`` and
+        deletions are not counted.
+    """
+    parsed = OverridesParser.create().parse_overrides(list(overrides))
+    return {
+        o.key_or_group.split(".")[1]
+        for o in parsed
+        if o.key_or_group.startswith("data.") and not o.is_delete()
+    }
 
 
 def eval_data_config(
-    trained: Mapping[str, Any], chosen: Mapping[str, Any] | None, overridden: set[str]
+    cfg: DictConfig, trained: Mapping[str, Any], overridden: set[str]
 ) -> dict[str, Any]:
     """The data config to evaluate on.
 
     Args:
-        trained: the checkpoint's data config.
-        chosen: the data config composed for this run (``data=...`` plus ``data.*``
-            overrides), or ``None`` to evaluate on the training dataset.
-        overridden: data keys set on the command line (``data.seq_len=11`` -> ``seq_len``).
+        cfg: the composed eval config; its ``data`` node is absent (no data group and no
+            data override), holds only ``+data.KEY=...`` overrides, or is a chosen group
+            (``data=kitti``, with a ``name``).
+        trained: the checkpoint's resolved data config.
+        overridden: data keys set on the command line (`data_overrides`).
 
     Returns:
-        ``chosen`` with the window and image keys of ``trained`` unless overridden, or
-        ``trained`` with the overridden keys of ``chosen``.
+        The resolved data config: ``trained`` when there is no ``data`` node; ``trained``
+        with the overrides merged in (recursively) when the node has no ``name``; else the
+        chosen group with ``trained``'s `KEPT_FROM_CHECKPOINT` keys except the overridden
+        ones, set before resolving so that interpolations (synthetic ``render_height:
+        ${.height}``) follow them.
     """
-    if not chosen:
-        return dict(trained)
-    if "name" not in chosen:
-        merged = dict(trained)
-        merged.update({k: v for k, v in chosen.items() if k in overridden})
-        return merged
-    merged = dict(chosen)
-    for key in KEPT_FROM_CHECKPOINT:
-        if key not in overridden and key in trained:
-            merged[key] = trained[key]
-    return merged
+    chosen = cfg.get("data")
+    if chosen is None:
+        return copy.deepcopy(dict(trained))
+    chosen = copy.deepcopy(cfg).data
+    try:
+        if "name" not in chosen:
+            merged = OmegaConf.merge(copy.deepcopy(dict(trained)), to_plain(chosen))
+            return to_plain(merged)
+        with open_dict(chosen):
+            for key in KEPT_FROM_CHECKPOINT:
+                if key not in overridden and key in trained:
+                    chosen[key] = copy.deepcopy(trained[key])
+        return to_plain(chosen)
+    except MissingMandatoryValue as err:
+        raise ConfigError(
+            f"{err.full_key} is not set; expected a value on the command line "
+            f"(e.g. {err.full_key}=/path/to/dataset)"
+        ) from None
 
 
-def _device(name: str) -> torch.device:
+def resolve_device(name: str) -> torch.device:
+    """``auto`` (CUDA when available, else CPU), ``cpu``, ``cuda`` or ``cuda:N``."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name.startswith("cuda") and not torch.cuda.is_available():
+    try:
+        device = torch.device(name)
+    except RuntimeError:
+        raise ConfigError(f"device={name!r}: expected auto, cpu, cuda or cuda:N") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError(f"device={name!r} but no CUDA device is visible; use device=cpu")
-    return torch.device(name)
+    if device.type not in ("cpu", "cuda"):
+        raise ConfigError(f"device={name!r}: expected auto, cpu, cuda or cuda:N")
+    return device
 
 
 @torch.no_grad()
 def windowed_trajectory(
     net: BeyondTrackingNet,
-    dataset: Subset,
-    batch_size: int,
-    num_workers: int,
+    batches: Iterable[Mapping[str, Any]],
     device: torch.device,
-    progress: bool,
-    name: str,
-) -> np.ndarray:
-    """Chain the evaluation windows of one sequence: ``(M, 4, 4)`` float64 poses."""
-    loader = DataLoader(dataset, batch_size=batch_size, num_workers=num_workers)
-    windows: list[tuple[np.ndarray, np.ndarray]] = []
-    for batch in tqdm(loader, desc=name, unit="window", disable=not progress):
-        poses = window_poses(net(batch["images"].to(device))).double().cpu().numpy()
-        windows.extend(zip(batch["frame_idx"].numpy(), poses, strict=True))
-    return chain_windows(windows)[1]
-
-
-@torch.no_grad()
-def streamed_trajectory(
-    stream: StreamingVO,
-    frames: Any,
-    frame_idx: np.ndarray,
-    mean: tuple[float, float, float],
-    std: tuple[float, float, float],
-    device: torch.device,
-    progress: bool,
-    name: str,
-) -> np.ndarray:
-    """Feed a sequence frame by frame: ``(M, 4, 4)`` float64 poses.
+    bar: tqdm | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run evaluation windows of one sequence and chain them.
 
     Args:
-        frames: ``frames(idx) -> (K, H, W, 3)`` uint8 resized frames of the sequence.
-        frame_idx: ``(M,)`` frames to feed, in order.
+        net: the network, in eval mode, on ``device``.
+        batches: batches in sequence order with ``images (B, T, 3, H, W)`` and
+            ``frame_idx (B, T)`` (the evaluation windows, docs/ARCHITECTURE.md).
+        device: where to run.
+        bar: a progress bar advanced by one per window.
+
+    Returns:
+        ``(frame_idx (M,), poses (M, 4, 4))``, float64 poses in the sequence's first frame.
+    """
+    windows: list[tuple[np.ndarray, np.ndarray]] = []
+    for batch in batches:
+        images = batch["images"].to(device, non_blocking=True)
+        poses = window_poses(net(images)).double().cpu().numpy()
+        windows.extend(zip(np.asarray(batch["frame_idx"]), poses, strict=True))
+        if bar is not None:
+            bar.update(len(poses))
+    return chain_windows(windows)
+
+
+def streamed_trajectory(
+    stream: StreamingVO, images: Iterable[torch.Tensor], bar: tqdm | None = None
+) -> np.ndarray:
+    """Feed one sequence frame by frame from the start.
+
+    Args:
+        stream: the streaming model (reset here).
+        images: ``(3, H, W)`` normalised frames in order, on the network's device.
+        bar: a progress bar advanced by one per frame.
+
+    Returns:
+        ``(M, 4, 4)`` float64 poses in the sequence's first frame.
     """
     stream.reset()
     poses = []
-    for idx in tqdm(frame_idx, desc=name, unit="frame", disable=not progress):
-        image = torch.from_numpy(normalise(to_unit(frames(np.array([idx]))), mean, std)[0])
-        poses.append(stream.push(image.to(device)))
+    for image in images:
+        poses.append(stream.push(image))
+        if bar is not None:
+            bar.update(1)
     return np.stack(poses)
 
 
+def _frames(
+    dataset: WindowDataset, number: int, frame_idx: np.ndarray, device: torch.device
+) -> Iterator[torch.Tensor]:
+    """The frames of sequence ``number`` normalised as the dataset's windows, one at a time."""
+    for idx in frame_idx:
+        unit = to_unit(dataset.frames(number, np.array([idx])))
+        image = normalise(unit, dataset.mean, dataset.std)[0]
+        yield torch.from_numpy(image).to(device)
+
+
 def _finite(value: float) -> float | None:
+    """JSON has no NaN: a metric without data (no 100 m segment) is ``null``."""
     return float(value) if math.isfinite(value) else None
 
 
-def score(gt: np.ndarray, est: np.ndarray, align: str) -> dict[str, Any]:
-    """KITTI drift, ATE (with ``align``) and 1-frame RPE of one sequence, JSON-ready."""
+def _drift_plot_status(drift: KittiDrift, against: str) -> str | None:
+    """``None`` when the drift plot against ``against`` has a point, else why it has none."""
+    bins = drift.by_length if against == "length" else drift.by_speed
+    if drift.segments == 0:
+        return "skipped: no segment of 100 m or more (the path is shorter)"
+    if not np.isfinite(bins.t_rel).any():
+        return (
+            f"skipped: {drift.segments} segments, no {against} bin with the devkit's minimum of 3"
+        )
+    return None
+
+
+def score(gt: np.ndarray, est: np.ndarray, align: str) -> tuple[dict[str, Any], KittiDrift]:
+    """KITTI drift, ATE (after ``align``) and 1-frame RPE of one sequence.
+
+    Args:
+        gt: ``(N, 4, 4)`` ground truth; est: ``(N, 4, 4)`` estimate of the same frames.
+        align: ATE alignment (`vo.metrics.ALIGNMENTS`).
+
+    Returns:
+        The JSON-ready numbers (t_rel %, r_rel deg/100 m, metres, RPE rotation in degrees)
+        and the drift, for plots and pooling.
+    """
     drift = kitti_drift(gt, est)
     absolute = ate(gt, est, align=align)
     relative = rpe(gt, est, delta=1, delta_unit="frames")
-    return {
+    numbers = {
+        "frames": len(gt),
+        "path_length_m": float(trajectory_distances(gt)[-1]),
         "t_rel": _finite(drift.t_rel),
         "r_rel": _finite(drift.r_rel),
         "segments": drift.segments,
         "ate_rmse": absolute.rmse,
         "ate_mean": absolute.mean,
+        "ate_median": absolute.median,
+        "ate_max": absolute.max,
         "ate_scale": absolute.scale,
         "rpe_trans_rmse": relative.trans.rmse,
-        "rpe_rot_rmse": relative.rot.rmse,
-        "frames": len(gt),
+        "rpe_rot_rmse_deg": relative.rot.rmse,
     }
+    return numbers, drift
 
 
-def _write_plots(run_dir: Path, seq: str, gt: np.ndarray, est: np.ndarray, plane: str) -> None:
-    save_figure(
-        plot_trajectory(gt, est, plane=plane, title=seq), run_dir / f"plots/{seq}_trajectory.png"
+def pooled_scores(
+    trajectories: Sequence[tuple[np.ndarray, np.ndarray]], drifts: Sequence[KittiDrift], align: str
+) -> tuple[dict[str, Any], KittiDrift]:
+    """Pooled numbers over sequences: drift over every segment (devkit order), ATE and RPE
+    over every frame (each sequence aligned on its own)."""
+    drift = summarise_drift(concat_segments([d.per_segment for d in drifts]))
+    absolute = error_stats(np.concatenate([ate(g, e, align=align).errors for g, e in trajectories]))
+    pairs = [rpe(g, e, delta=1, delta_unit="frames") for g, e in trajectories]
+    trans = error_stats(np.concatenate([p.trans_errors for p in pairs]))
+    rot = error_stats(np.concatenate([p.rot_errors for p in pairs]))
+    numbers = {
+        "sequences": len(trajectories),
+        "frames": int(sum(len(g) for g, _ in trajectories)),
+        "t_rel": _finite(drift.t_rel),
+        "r_rel": _finite(drift.r_rel),
+        "segments": drift.segments,
+        "ate_rmse": absolute.rmse,
+        "ate_mean": absolute.mean,
+        "ate_median": absolute.median,
+        "ate_max": absolute.max,
+        "rpe_trans_rmse": trans.rmse,
+        "rpe_rot_rmse_deg": rot.rmse,
+    }
+    return numbers, drift
+
+
+def tum_display_name(name: str) -> str:
+    """``rgbd_dataset_freiburg2_desk`` -> ``fr2/desk`` (the paper's Table 3 names)."""
+    prefix = "rgbd_dataset_freiburg"
+    if name.startswith(prefix) and name[len(prefix) : len(prefix) + 1].isdigit():
+        return f"fr{name[len(prefix)]}/{name[len(prefix) + 2 :]}"
+    return name
+
+
+def results_table(per_seq: Mapping[str, Mapping[str, Any]], dataset_format: str, label: str) -> str:
+    """Table 1 (``dataset_format="kitti"``) or Table 3 (``"tum"``) of per-sequence scores."""
+    if dataset_format == "kitti":
+        with_drift = {s: m for s, m in per_seq.items() if m["t_rel"] is not None}
+        table = kitti_table({label: with_drift}, sequences=list(per_seq))
+        notes = [
+            "t_rel: translation drift (%), r_rel: rotation drift (deg/100 m) over 100-800 m "
+            "segments (KITTI devkit); Avg: mean of the sequences' values (paper's Table 1).",
+        ]
+        if len(with_drift) < len(per_seq):
+            notes.append("–: the sequence has no 100 m segment (its path is shorter).")
+        return table + "\n" + "\n".join(notes) + "\n"
+    names = {s: tum_display_name(s) for s in per_seq}
+    table = tum_table(
+        {names[s]: {label: m["ate_rmse"]} for s, m in per_seq.items()},
+        frames={names[s]: m["frames"] for s, m in per_seq.items()},
     )
-    drift = kitti_drift(gt, est)
-    if drift.segments:
-        for against in ("length", "speed"):
-            save_figure(plot_drift(drift, against), run_dir / f"plots/{seq}_drift_{against}.png")
-
-
-def evaluate(cfg: DictConfig) -> dict[str, Any]:
-    """Run one evaluation described by a composed ``eval.yaml``; returns ``metrics.json``."""
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    if (run_dir / "metrics.json").exists():
-        raise FileExistsError(
-            f"{run_dir} already holds an evaluation (metrics.json); choose another "
-            "hydra.run.dir so earlier results are kept"
-        )
-    plain = to_plain(cfg)
-    device = _device(plain["device"])
-    module = load_module(plain["ckpt_path"], device)
-    net = module.net
-    overridden = {
-        o.split("=", 1)[0].removeprefix("data.")
-        for o in HydraConfig.get().overrides.task
-        if o.startswith("data.")
-    }
-    data_cfg = eval_data_config(module.cfg["data"], plain.get("data"), overridden)
-    datamodule = VODataModule(data_cfg)
-    split = plain["split"]
-    if split not in ("val", "test"):
-        raise ConfigError(f"split={split!r}: expected 'test' or 'val'")
-    fmt = datamodule.trajectory_format if plain["format"] == "auto" else plain["format"]
-    if fmt not in ("kitti", "tum"):
-        raise ConfigError(f"format={fmt!r}: expected kitti, tum or auto")
-    dataset = datamodule.dataset(split)
-    stream = None
-    if plain["streaming"] or plain["carry_state"]:
-        stream = StreamingVO(net, datamodule.seq_len, carry_state=plain["carry_state"])
-    sequences: list[Sequence] = datamodule.sequences(split)
-    metrics: dict[str, Any] = {}
-    trajectories: dict[str, tuple[np.ndarray | None, np.ndarray]] = {}
-    for number, (seq, span) in enumerate(zip(sequences, dataset.sequence_ranges(), strict=True)):
-        frame_idx = datamodule.sequence_frame_idx(split, seq.name)
-        if stream is None:
-            est = windowed_trajectory(
-                net,
-                Subset(dataset, list(span)),
-                plain["batch_size"],
-                datamodule.num_workers,
-                device,
-                plain["progress"],
-                seq.name,
-            )
-        else:
-            est = streamed_trajectory(
-                stream,
-                lambda idx, n=number: dataset.frames(n, idx),
-                frame_idx,
-                datamodule.mean,
-                datamodule.std,
-                device,
-                plain["progress"],
-                seq.name,
-            )
-        stamps = seq.stamps[frame_idx]
-        gt = None if seq.poses is None else seq.poses[frame_idx]
-        trajectories[seq.name] = (gt, est)
-        _write_trajectory(run_dir / "trajectories" / f"{seq.name}.txt", fmt, stamps, est)
-        if gt is not None:
-            _write_trajectory(run_dir / "trajectories" / f"{seq.name}_gt.txt", fmt, stamps, gt)
-            metrics[seq.name] = score(gt, est, plain["ate_align"])
-            if plain["plots"]:
-                _write_plots(run_dir, seq.name, gt, est, "xz" if fmt == "kitti" else "xy")
-    if metrics:
-        metrics["all"] = _pooled(trajectories, plain["ate_align"])
-        atomic_write_text(run_dir / "table.md", _table(metrics, fmt))
-    metrics["checkpoint"] = str(Path(plain["ckpt_path"]).resolve())
-    metrics["mode"] = "streaming" if stream is not None else "windowed"
-    atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True))
-    print((run_dir / "table.md").read_text() if (run_dir / "table.md").exists() else "")
-    print(f"Outputs: {run_dir}")
-    return metrics
+    return table + "\nATE: translational RMSE (m) over every frame (paper's Table 3).\n"
 
 
 def _write_trajectory(path: Path, fmt: str, stamps: np.ndarray, poses: np.ndarray) -> None:
@@ -246,35 +328,212 @@ def _write_trajectory(path: Path, fmt: str, stamps: np.ndarray, poses: np.ndarra
         write_tum_trajectory(path, stamps, poses)
 
 
-def _pooled(
-    trajectories: Mapping[str, tuple[np.ndarray | None, np.ndarray]], align: str
-) -> dict[str, Any]:
-    """Devkit-pooled drift over every segment of every sequence; ATE over every frame."""
-    from vo.metrics.torchmetrics import AteMetric, KittiDriftMetric
-
-    drift, absolute = KittiDriftMetric(), AteMetric(align=align)
-    for number, (gt, est) in enumerate(trajectories.values()):
-        if gt is not None:
-            drift.update(gt, est, sequence=number)
-            absolute.update(gt, est)
-    d, a = drift.compute(), absolute.compute()
-    return {
-        "t_rel": _finite(float(d["t_rel"])),
-        "r_rel": _finite(float(d["r_rel"])),
-        "ate_rmse": float(a["rmse"]),
-    }
+def _drift_plots(run_dir: Path, stem: str, drift: KittiDrift) -> dict[str, str]:
+    status = {}
+    for against in ("length", "speed"):
+        reason = _drift_plot_status(drift, against)
+        if reason is None:
+            path = save_figure(
+                plot_drift(drift, against), run_dir / f"plots/{stem}_drift_{against}.png"
+            )
+            status[against] = f"written: {path.relative_to(run_dir)}"
+        else:
+            log.info("%s: drift-vs-%s plot %s", stem, against, reason)
+            status[against] = reason
+    return status
 
 
-def _table(metrics: Mapping[str, Any], fmt: str) -> str:
-    per_seq = {k: v for k, v in metrics.items() if k != "all"}
-    if fmt == "kitti":
-        return kitti_table(
-            {"Ours": {s: {"t_rel": m["t_rel"], "r_rel": m["r_rel"]} for s, m in per_seq.items()}}
+def _check_fresh(run_dir: Path) -> None:
+    earlier = [name for name in OUTPUTS if (run_dir / name).exists()]
+    if earlier:
+        raise FileExistsError(
+            f"{run_dir} already holds an evaluation ({', '.join(earlier)}); an evaluation "
+            "never overwrites earlier results: choose another hydra.run.dir"
         )
-    return tum_table(
-        {s: {"Ours": m["ate_rmse"]} for s, m in per_seq.items()},
-        frames={s: m["frames"] for s, m in per_seq.items()},
+
+
+def _eval_settings(plain: Mapping[str, Any]) -> None:
+    """Raise `ConfigError` on the first bad eval key."""
+    if plain["split"] not in ("val", "test"):
+        raise ConfigError(f"split={plain['split']!r}: expected test or val")
+    if plain["format"] not in FORMATS:
+        raise ConfigError(f"format={plain['format']!r}: expected one of {', '.join(FORMATS)}")
+    if plain["ate_align"] not in ALIGNMENTS:
+        raise ConfigError(
+            f"ate_align={plain['ate_align']!r}: expected one of {', '.join(ALIGNMENTS)}"
+        )
+    size = plain["batch_size"]
+    if not isinstance(size, int) or isinstance(size, bool) or size < 1:
+        raise ConfigError(f"batch_size={size!r}: expected a positive number of windows")
+    for key in ("carry_state", "streaming", "plots", "progress"):
+        if not isinstance(plain[key], bool):
+            raise ConfigError(f"{key}={plain[key]!r}: expected true or false")
+
+
+def _estimate(
+    net: BeyondTrackingNet,
+    stream: StreamingVO | None,
+    dataset: WindowDataset,
+    number: int,
+    windows: range,
+    frame_idx: np.ndarray,
+    batch_size: int,
+    num_workers: int,
+    device: torch.device,
+    bar: tqdm,
+) -> np.ndarray:
+    """``(M, 4, 4)`` estimate of sequence ``number`` (windows ``windows`` of ``dataset``)."""
+    if stream is not None:
+        return streamed_trajectory(stream, _frames(dataset, number, frame_idx, device), bar)
+    loader = DataLoader(
+        Subset(dataset, list(windows)),
+        batch_size=batch_size,
+        num_workers=num_workers,
+        pin_memory=device.type == "cuda",
     )
+    placed, est = windowed_trajectory(net, loader, device, bar)
+    if not np.array_equal(placed, frame_idx):
+        raise RuntimeError(
+            f"sequence {dataset.sequences[number].name}: the evaluation windows placed "
+            f"{len(placed)} frames, expected {len(frame_idx)} (frames {frame_idx[0]}.."
+            f"{frame_idx[-1]} every {dataset.stride})"
+        )
+    return est
+
+
+def _number(value: float | None, unit: str) -> str:
+    return "n/a" if value is None else f"{value:.3f} {unit}"
+
+
+def _record(
+    run_dir: Path,
+    name: str,
+    fmt: str,
+    plane: str,
+    stamps: np.ndarray,
+    gt: np.ndarray,
+    est: np.ndarray,
+    align: str,
+    plots: bool,
+) -> tuple[dict[str, Any], KittiDrift]:
+    """Write one scored sequence's trajectory files and plots; return its numbers and drift."""
+    _write_trajectory(run_dir / f"trajectories/{name}.txt", fmt, stamps, est)
+    _write_trajectory(run_dir / f"trajectories/{name}_gt.txt", fmt, stamps, gt)
+    numbers, drift = score(gt, est, align)
+    if plots:
+        figure = plot_trajectory(gt, est, plane=plane, title=name)
+        save_figure(figure, run_dir / f"plots/{name}_trajectory.png")
+        numbers["drift_plots"] = _drift_plots(run_dir, name, drift)
+    log.info(
+        "%s: t_rel %s, r_rel %s, ATE %s (%d frames, %.1f m of path)",
+        name,
+        _number(numbers["t_rel"], "%"),
+        _number(numbers["r_rel"], "deg/100 m"),
+        _number(numbers["ate_rmse"], "m"),
+        numbers["frames"],
+        numbers["path_length_m"],
+    )
+    return numbers, drift
+
+
+def evaluate(cfg: DictConfig) -> dict[str, Any]:
+    """Run one evaluation described by a composed ``eval.yaml``.
+
+    Returns:
+        What ``metrics.json`` holds.
+    """
+    hydra_cfg = HydraConfig.get()
+    run_dir = Path(hydra_cfg.runtime.output_dir)
+    _check_fresh(run_dir)
+    plain = to_plain(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "data"]))
+    _eval_settings(plain)
+    device = resolve_device(plain["device"])
+    module = load_module(plain["ckpt_path"], device)
+    trained = module.cfg["data"]
+    data_cfg = eval_data_config(cfg, trained, data_overrides(hydra_cfg.overrides.task))
+    validate({**module.cfg, "data": data_cfg})
+    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml({**plain, "data": data_cfg}))
+    if (data_cfg["height"], data_cfg["width"]) != (trained["height"], trained["width"]):
+        log.warning(
+            "evaluating at %dx%d (HxW); the network was trained at %dx%d",
+            data_cfg["height"],
+            data_cfg["width"],
+            trained["height"],
+            trained["width"],
+        )
+    datamodule = VODataModule(data_cfg)
+    split, align = plain["split"], plain["ate_align"]
+    dataset_format = datamodule.trajectory_format
+    fmt = dataset_format if plain["format"] == "auto" else plain["format"]
+    plane = "xz" if dataset_format == "kitti" else "xy"
+    dataset = datamodule.dataset(split)
+    streaming = plain["streaming"] or plain["carry_state"]
+    stream = (
+        StreamingVO(module.net, datamodule.seq_len, plain["carry_state"]) if streaming else None
+    )
+    per_seq: dict[str, dict[str, Any]] = {}
+    scored: list[tuple[np.ndarray, np.ndarray]] = []
+    drifts: list[KittiDrift] = []
+    spans = dataset.sequence_ranges()
+    for number, seq in enumerate(datamodule.sequences(split)):
+        frame_idx = datamodule.sequence_frame_idx(split, seq.name)
+        with tqdm(
+            total=len(frame_idx) if streaming else len(spans[number]),
+            desc=seq.name,
+            unit="frame" if streaming else "window",
+            disable=not plain["progress"],
+        ) as bar:
+            est = _estimate(
+                module.net,
+                stream,
+                dataset,
+                number,
+                spans[number],
+                frame_idx,
+                plain["batch_size"],
+                datamodule.num_workers,
+                device,
+                bar,
+            )
+        stamps = seq.stamps[frame_idx]
+        if seq.poses is None:
+            _write_trajectory(run_dir / f"trajectories/{seq.name}.txt", fmt, stamps, est)
+            per_seq[seq.name] = {"frames": len(est), "ground_truth": False}
+            log.info("%s: %d frames, no ground truth to score against", seq.name, len(est))
+            continue
+        gt = seq.poses[frame_idx]
+        est = gt[0] @ est  # start on the ground truth, so that files and plots overlay
+        per_seq[seq.name], drift = _record(
+            run_dir, seq.name, fmt, plane, stamps, gt, est, align, plain["plots"]
+        )
+        scored.append((gt, est))
+        drifts.append(drift)
+    metrics: dict[str, Any] = {
+        "checkpoint": str(Path(plain["ckpt_path"]).resolve()),
+        "split": split,
+        "mode": "streaming" if streaming else "windowed",
+        "carry_state": plain["carry_state"],
+        "format": fmt,
+        "ate_align": align,
+        "seq_len": datamodule.seq_len,
+        "stride": datamodule.stride,
+        "image_size": [datamodule.height, datamodule.width],
+        "device": str(device),
+        "sequences": per_seq,
+        "pooled": None,
+    }
+    if scored:
+        pooled, drift = pooled_scores(scored, drifts, align)
+        if plain["plots"] and len(scored) > 1:
+            pooled["drift_plots"] = _drift_plots(run_dir, "all", drift)
+        metrics["pooled"] = pooled
+        scored_seqs = {s: m for s, m in per_seq.items() if m.get("ground_truth", True)}
+        table = results_table(scored_seqs, dataset_format, plain["label"])
+        atomic_write_text(run_dir / "table.md", table)
+        print(table)
+    atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    print(f"Outputs: {run_dir}")
+    return metrics
 
 
 @hydra.main(version_base="1.3", config_path="pkg://vo.conf", config_name="eval")

@@ -1,4 +1,11 @@
-"""Chaining window-level absolute poses into one trajectory per sequence."""
+"""Chaining window-level poses into one trajectory per sequence.
+
+Evaluation windows overlap by one frame (docs/ARCHITECTURE.md, "Data sample"): each window
+gives the poses of its frames in its own first frame, and that first frame already has a
+global pose from an earlier window, so composing the two places the window's other frames.
+A frame placed by an earlier window keeps that pose (the final window, shifted back to end
+on the last frame, only adds the frames it is the first to reach).
+"""
 
 from __future__ import annotations
 
@@ -6,32 +13,50 @@ from collections.abc import Iterable
 
 import numpy as np
 
+IDENTITY_ATOL = 1e-6
+"""How far a window's first pose may be from the identity (float32 network output)."""
+
 
 def chain_windows(
     windows: Iterable[tuple[np.ndarray, np.ndarray]],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Chain evaluation windows into a whole-sequence trajectory.
 
-    Each window gives the indices of its frames and their poses in the window's first
-    frame. The first window anchors the trajectory at the identity; every later window's
-    first frame must already be placed (windows overlap by at least one frame), and frames
-    that are already placed keep their first pose.
+    The first window anchors the trajectory at the identity; every later window's first
+    frame must already be placed, and frames that are already placed keep their first pose.
 
     Args:
-        windows: ``(frame_idx (T,), poses (T, 4, 4))`` pairs in sequence order; ``poses[0]``
-            is the identity (the window's first frame).
+        windows: ``(frame_idx (T,), poses (T, 4, 4))`` pairs in sequence order: increasing
+            frame indices, and poses in the window's first frame (``poses[0]`` is the
+            identity).
 
     Returns:
-        ``(frame_idx (N,), poses (N, 4, 4))`` sorted by frame index, camera-to-world in the
-        first frame of the sequence.
+        ``(frame_idx (M,), poses (M, 4, 4))``: every frame placed, sorted by index, as
+        int64 and float64 camera-to-world poses in the first frame of the sequence.
+
+    Raises:
+        ValueError: no windows, a window with bad shapes, indices that do not increase, a
+            first pose that is not the identity, or a window that does not overlap the
+            frames placed before it.
     """
     placed: dict[int, np.ndarray] = {}
-    for frame_idx, poses in windows:
+    for number, (frame_idx, poses) in enumerate(windows):
         frame_idx = np.asarray(frame_idx).reshape(-1)
         poses = np.asarray(poses, dtype=np.float64)
-        if poses.shape != (frame_idx.size, 4, 4):
+        if frame_idx.size == 0 or poses.shape != (frame_idx.size, 4, 4):
             raise ValueError(
-                f"window poses have shape {poses.shape}; expected ({frame_idx.size}, 4, 4)"
+                f"window {number}: poses of shape {poses.shape} for {frame_idx.size} frame "
+                f"indices; expected ({frame_idx.size}, 4, 4) and at least one frame"
+            )
+        if np.any(np.diff(frame_idx) <= 0):
+            raise ValueError(
+                f"window {number}: frame indices {frame_idx.tolist()} do not increase "
+                "(expected an evaluation window, never time-reversed)"
+            )
+        if not np.allclose(poses[0], np.eye(4), rtol=0.0, atol=IDENTITY_ATOL):
+            raise ValueError(
+                f"window {number}: its first pose is not the identity; expected poses "
+                "in the window's first frame (vo.module.window_poses)"
             )
         first = int(frame_idx[0])
         if not placed:
@@ -40,12 +65,13 @@ def chain_windows(
             anchor = placed[first]
         else:
             raise ValueError(
-                f"window starting at frame {first} does not overlap the frames placed so far "
-                f"(last placed: {max(placed)}); evaluation windows must overlap by one frame"
+                f"window {number} starts at frame {first}, which no earlier window placed "
+                f"(placed so far: {min(placed)}..{max(placed)}); evaluation windows must "
+                "overlap by one frame and come in sequence order"
             )
         for idx, pose in zip(frame_idx.tolist(), poses, strict=True):
             placed.setdefault(int(idx), anchor @ pose)
     if not placed:
-        raise ValueError("no windows to chain")
+        raise ValueError("no windows to chain (expected at least one window)")
     order = sorted(placed)
     return np.asarray(order, dtype=np.int64), np.stack([placed[i] for i in order])

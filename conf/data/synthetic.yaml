@@ -8,7 +8,8 @@ name: synthetic
 root: ${paths.cache_dir}/synthetic/${.layout}_n${.sequences}_f${.frames}_s${.seed}_${.render_width}x${.render_height}
 # kitti: street scenes with car-like motion; tum: rooms with hand-held 6-DoF motion.
 layout: kitti
-# Number of generated sequences (first use renders about 40 frames/s at 384x128 on 2 cores).
+# Number of generated sequences (first use: about 70 frames/s at 384x128 with 2 processes,
+# about 25 s for the default 8 x 200 frames).
 sequences: 8
 # Frames per generated sequence (10 Hz street, 30 Hz room).
 frames: 200
