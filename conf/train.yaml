@@ -30,12 +30,22 @@ experiment: default
 # What to do when the loss of a batch is NaN or infinite: `raise` stops the run naming the
 # step, sequences and frames of the batch; `skip` drops that batch (counted and logged).
 nonfinite_loss: raise
+# Whole-sequence validation (window predictions chained per held-out sequence).
+val:
+  # Umeyama alignment of the ATE: se3 (the model predicts metric scale), sim3, scale, none.
+  ate_align: se3
+  # Log a top-view trajectory figure (model, constant-velocity baseline, ground truth) of
+  # every validation sequence to the loggers that take images (TensorBoard, wandb).
+  figures: true
 # Validate whole held-out sequences after training and print model vs constant-velocity
 # baseline drift/ATE; the numbers are also written to <run dir>/results.json.
 report: true
 
 # The embedded default is small enough for 2 CPU cores: FlowNetS at a quarter of its
 # channels. The paper's full width is `model.encoder.width=1.0` (see kitti_paper).
+# Five-frame windows (paper: 11, see kitti_paper) keep a step near 0.4 s on 2 cores.
+data:
+  seq_len: 5
 model:
   encoder:
     width: 0.25

@@ -1,6 +1,6 @@
 """Collect a multirun (or several runs) into Markdown/CSV tables and a plot.
 
-    python tools/collect_results.py outputs/train/multiruns/<time> [--out DIR]
+    python tools/collect_results.py outputs/train/multiruns/<time> [more runs ...] [--out DIR]
 
 See `vo.collect` for what is written.
 """
@@ -8,10 +8,6 @@ See `vo.collect` for what is written.
 from __future__ import annotations
 
 import sys
-
-import matplotlib
-
-matplotlib.use("Agg")
 
 from vo.collect import main
 

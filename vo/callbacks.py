@@ -16,10 +16,15 @@ import numpy as np
 import torch
 from lightning.pytorch.callbacks import Callback, LearningRateMonitor, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, Logger, TensorBoardLogger, WandbLogger
+from matplotlib.figure import Figure
 
 from vo.errors import ConfigError
 
 LOGGERS = ("tensorboard", "csv", "wandb")
+"""Keys of the ``logger`` config group's entries."""
+
+WANDB_MODES = ("offline", "online", "disabled", "shared")
+"""Values of ``logger.wandb.mode`` / ``WANDB_MODE`` that wandb accepts."""
 
 
 def build_loggers(cfg: dict[str, Any], run_name: str, group: str | None) -> list[Logger]:
@@ -47,23 +52,39 @@ def build_loggers(cfg: dict[str, Any], run_name: str, group: str | None) -> list
 def _wandb_logger(
     cfg: dict[str, Any], options: dict[str, Any], run_name: str, group: str | None
 ) -> WandbLogger:
-    # WANDB_MODE wins over the config so a user can go offline/online without editing it;
-    # offline never touches the network, and WANDB_SILENT/console settings keep it from
-    # ever prompting for a login.
-    mode = os.environ.get("WANDB_MODE") or options.pop("mode", "offline")
-    options.pop("mode", None)
+    import wandb
+
+    # WANDB_MODE wins over the config so a user can go offline/online without editing it.
+    config_mode = options.pop("mode", "offline")
+    mode = os.environ.get("WANDB_MODE") or config_mode
+    if mode not in WANDB_MODES:
+        source = "WANDB_MODE" if os.environ.get("WANDB_MODE") else "logger.wandb.mode"
+        raise ConfigError(f"{source}={mode!r}: expected one of {WANDB_MODES}")
+    # wandb asks for an API key on the terminal when it has none: check without prompting
+    # and without the network (verify=False), and say what to do instead.
+    if mode in ("online", "shared") and not wandb.login(prompt=False, verify=False):
+        raise ConfigError(
+            f"wandb mode {mode!r} needs W&B credentials and none are configured: run "
+            "`wandb login` or set WANDB_API_KEY, or log offline (WANDB_MODE=offline) and "
+            "upload later with `wandb sync`"
+        )
     os.environ.setdefault("WANDB_SILENT", "true")
+    # The jobs of a multirun share one process (basic and joblib launchers) and WandbLogger
+    # reuses any run in progress: close the previous job's run so each job gets its own.
+    if wandb.run is not None:
+        wandb.finish()
     tags = [str(t) for t in cfg.get("tags", [])]
     for extra in (cfg.get("experiment"), cfg.get("variant")):
         if extra and str(extra) not in tags:
             tags.append(str(extra))
+    config_group = options.pop("group", None)
     return WandbLogger(
         name=run_name,
         mode=mode,
-        group=group or options.pop("group", None),
+        group=group or config_group,
         tags=tags,
         config=cfg,
-        **{k: v for k, v in options.items() if k != "group"},
+        **options,
     )
 
 
@@ -127,8 +148,14 @@ def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
     return callbacks
 
 
-def log_figure(trainer: L.Trainer, tag: str, figure: Any, step: int) -> None:
-    """Log a matplotlib figure to every logger that takes images (TensorBoard, wandb)."""
+def log_figure(trainer: L.Trainer, tag: str, figure: Figure, step: int) -> None:
+    """Log a matplotlib figure to every logger that takes images (TensorBoard, wandb).
+
+    TensorBoard stores it as an image summary under ``tag``; wandb as an image (a PNG in
+    the run's ``files/media/images/``) under ``tag`` with ``trainer/global_step = step``, the
+    x-axis the Lightning scalars use. CSV takes no images. On other ranks than zero the
+    loggers do nothing.
+    """
     for logger in trainer.loggers:
         if isinstance(logger, TensorBoardLogger):
             logger.experiment.add_figure(tag, figure, global_step=step, close=False)

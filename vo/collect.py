@@ -1,20 +1,25 @@
-"""Collecting the results of a multirun (or of several runs) into tables and a plot.
+"""Collecting the results of a multirun (or of several runs) into tables and plots.
 
 Used by ``tools/collect_results.py`` and the notebook ``notebooks/ablation_report.ipynb``::
 
     python tools/collect_results.py outputs/train/multiruns/<time> [more run folders ...]
         [--out DIR]
 
-A run is a folder holding ``results.json`` (written by ``python -m vo.train``) and Hydra's
-``.hydra/overrides.yaml``. Columns are named by the overrides that differ between the
-runs (``variant=tracking``, ``data.seq_len=7``). The script writes, into ``--out``
-(default: the first folder given):
+A run is a folder holding ``results.json`` (written by ``python -m vo.train``), its
+``config.yaml`` and Hydra's ``.hydra/overrides.yaml``. Columns are the runs, named by the
+overrides that differ between them (``variant=tracking``, ``data.seq_len=7``), in job
+order. The script writes, into ``--out`` (default: the first folder given):
 
 - ``results.md``: one Markdown table per metric (t_rel %, r_rel deg/100 m, ATE m); rows are
-  the sequences, the mean over sequences and the devkit's pooled value;
+  the validation sequences, their mean and the devkit's pooled value (every drift segment /
+  every frame of every sequence); a last column gives the constant-velocity baseline when
+  every run was validated on the same data;
 - ``results.csv``: the same numbers, one row per (metric, sequence);
-- ``error_vs_seq_len.png`` when the runs differ in ``data.seq_len``, otherwise
-  ``error_by_run.png``: the mean t_rel and ATE of each run.
+- ``error_vs_seq_len.png`` when the runs differ in ``data.seq_len`` (one line per setting
+  of the other overrides), otherwise ``error_by_run.png``: the mean t_rel and ATE per run.
+
+A job folder of a multirun without ``results.json`` (a failed job, or ``report=false``) is
+named on stderr, never silently dropped.
 """
 
 from __future__ import annotations
@@ -24,45 +29,110 @@ import csv
 import io
 import json
 import math
-from dataclasses import dataclass
+import re
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-import matplotlib.pyplot as plt
+import numpy as np
 import yaml
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from vo.errors import DataError, VOError
 from vo.files import atomic_write_bytes, atomic_write_text
+from vo.plots import plot_trajectory
+from vo.posefile import read_kitti_poses
 
 METRICS = {"t_rel": "t_rel (%)", "r_rel": "r_rel (deg/100 m)", "ate": "ATE (m)"}
+"""Metrics of the tables: key in ``results.json`` -> title."""
+
+BASELINE = "constant velocity"
+"""Column label of the constant-velocity baseline."""
+
+SEQ_LEN = "data.seq_len"
 
 
 @dataclass
 class Run:
-    """One training run: its folder, its distinguishing label and its results."""
+    """One training run.
+
+    Attributes:
+        path: the run folder.
+        overrides: its Hydra command-line overrides (``.hydra/overrides.yaml``).
+        results: ``results.json``: ``{sequence or "all": {metric: value or None}}``.
+        config: the resolved run config (``config.yaml``), empty when absent.
+        label: the column name, set by `label_runs`.
+    """
 
     path: Path
     overrides: list[str]
     results: dict[str, dict[str, float | None]]
+    config: dict[str, Any] = field(default_factory=dict)
     label: str = ""
+
+    @property
+    def seq_len(self) -> int | None:
+        """``data.seq_len`` of the run, or ``None`` without a config."""
+        return self.config.get("data", {}).get("seq_len")
+
+
+def _natural_key(path: Path) -> list[Any]:
+    # Multirun jobs are numbered folders: job 10 comes after job 9, not after job 1.
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", str(path))]
+
+
+def _read_yaml(path: Path) -> Any:
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise DataError(path, f"not valid YAML ({err})") from None
+
+
+def read_run(folder: Path) -> Run:
+    """Read the run in ``folder`` (``results.json``, ``config.yaml``, Hydra's overrides)."""
+    result_file = folder / "results.json"
+    try:
+        results = json.loads(result_file.read_text())
+    except FileNotFoundError:
+        raise DataError(result_file, "missing: train with report=true (the default)") from None
+    except json.JSONDecodeError as err:
+        raise DataError(result_file, f"not valid JSON ({err.msg})", line=err.lineno) from None
+    if not isinstance(results, dict) or not all(isinstance(v, dict) for v in results.values()):
+        raise DataError(result_file, "expected {sequence: {metric: value}} as vo.train writes")
+    overrides_file = folder / ".hydra" / "overrides.yaml"
+    overrides = _read_yaml(overrides_file) if overrides_file.exists() else []
+    config_file = folder / "config.yaml"
+    config = _read_yaml(config_file) if config_file.exists() else {}
+    return Run(folder, [str(o) for o in overrides or []], results, config or {})
+
+
+def incomplete_jobs(folders: list[Path]) -> list[Path]:
+    """Multirun job folders (holding ``.hydra/``) at or below ``folders`` without results."""
+    jobs = {p.parent.parent for f in folders for p in f.rglob(".hydra/overrides.yaml")}
+    return sorted((j for j in jobs if not (j / "results.json").exists()), key=_natural_key)
 
 
 def find_runs(folders: list[Path]) -> list[Run]:
-    """Every run folder at or below ``folders`` (a run holds ``results.json``)."""
+    """Every run at or below ``folders`` (a run folder holds ``results.json``), in job order.
+
+    Raises:
+        DataError: a folder does not exist, holds no run, or a run's files are malformed.
+    """
     runs: list[Run] = []
     for folder in folders:
-        if not folder.exists():
-            raise SystemExit(f"error: {folder} does not exist")
-        for result in sorted(folder.rglob("results.json")):
-            overrides_file = result.parent / ".hydra" / "overrides.yaml"
-            overrides = (
-                yaml.safe_load(overrides_file.read_text()) if overrides_file.exists() else []
+        if not folder.is_dir():
+            raise DataError(folder, "no such folder (expected a multirun or run folder)")
+        found = sorted((p.parent for p in folder.rglob("results.json")), key=_natural_key)
+        if not found:
+            raise DataError(
+                folder,
+                "no results.json at or below this folder; train with report=true "
+                "(the default) to produce them",
             )
-            runs.append(Run(result.parent, list(overrides or []), json.loads(result.read_text())))
-    if not runs:
-        raise SystemExit(
-            f"error: no results.json below {', '.join(map(str, folders))}; "
-            "train with report=true (the default) to produce them"
-        )
+        runs.extend(read_run(p) for p in found)
     return runs
 
 
@@ -78,81 +148,184 @@ def label_runs(runs: list[Run]) -> None:
             run.label = f"{run.label} ({run.path.name})"
 
 
-def _fmt(value: float | None) -> str:
-    return "-" if value is None or not math.isfinite(value) else f"{value:.3f}"
+def _mean(values: list[float | None]) -> float | None:
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    return sum(finite) / len(finite) if finite else None
+
+
+def _sequences(runs: list[Run]) -> list[str]:
+    return sorted({s for r in runs for s in r.results if s != "all"}, key=_natural_key)
 
 
 def table_rows(runs: list[Run], metric: str) -> list[tuple[str, list[float | None]]]:
-    """Rows (sequence, one value per run): each sequence, the mean over them, the pooled value."""
-    sequences = sorted({s for r in runs for s in r.results if s != "all"})
-    rows: list[tuple[str, list[float | None]]] = []
-    for seq in sequences:
-        rows.append((seq, [r.results.get(seq, {}).get(metric) for r in runs]))
-    means: list[float | None] = []
-    for i in range(len(runs)):
-        values = [row[1][i] for row in rows if row[1][i] is not None]
-        means.append(sum(values) / len(values) if values else None)
-    rows.append(("mean", means))
+    """Rows ``(name, one value per run)``: each sequence, their mean, the pooled value.
+
+    The mean is over the sequences that have the metric (t_rel needs 100 m of path).
+    """
+    rows = [(seq, [r.results.get(seq, {}).get(metric) for r in runs]) for seq in _sequences(runs)]
+    rows.append(("mean", [_mean([row[1][i] for row in rows]) for i in range(len(runs))]))
     rows.append(("all (pooled)", [r.results.get("all", {}).get(metric) for r in runs]))
     return rows
 
 
+def baseline_column(runs: list[Run], metric: str) -> list[float | None] | None:
+    """The constant-velocity baseline's values, row by row as `table_rows`.
+
+    ``None`` when the runs disagree on it (they were validated on different data).
+    """
+    columns = []
+    for run in runs:
+        column = [run.results.get(seq, {}).get(f"baseline_{metric}") for seq in _sequences(runs)]
+        column.append(_mean(column))
+        column.append(run.results.get("all", {}).get(f"baseline_{metric}"))
+        columns.append(column)
+    return columns[0] if all(c == columns[0] for c in columns) else None
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:.3f}"
+
+
 def markdown(runs: list[Run]) -> str:
-    """One Markdown table per metric; columns are the runs' labels."""
+    """One Markdown table per metric; columns are the runs' labels (then the baseline)."""
     out = io.StringIO()
     for metric, title in METRICS.items():
-        out.write(f"## {title}\n\n| sequence | " + " | ".join(r.label for r in runs) + " |\n")
-        out.write("|---|" + "---|" * len(runs) + "\n")
-        for seq, values in table_rows(runs, metric):
-            out.write(f"| {seq} | " + " | ".join(_fmt(v) for v in values) + " |\n")
+        baseline = baseline_column(runs, metric)
+        labels = [r.label for r in runs] + ([BASELINE] if baseline else [])
+        out.write(f"## {title}\n\n| sequence | " + " | ".join(labels) + " |\n")
+        out.write("|---|" + "---|" * len(labels) + "\n")
+        for i, (seq, values) in enumerate(table_rows(runs, metric)):
+            cells = values + ([baseline[i]] if baseline else [])
+            out.write(f"| {seq} | " + " | ".join(_fmt(v) for v in cells) + " |\n")
         out.write("\n")
     return out.getvalue()
 
 
 def csv_text(runs: list[Run]) -> str:
-    """The tables as CSV: ``metric, sequence, <one column per run>``."""
+    """The tables as CSV: ``metric, sequence, <one column per run>[, baseline]``.
+
+    Values are written in full precision; empty where a metric is undefined.
+    """
     out = io.StringIO()
-    writer = csv.writer(out)
-    writer.writerow(["metric", "sequence", *(r.label for r in runs)])
+    writer = csv.writer(out, lineterminator="\n")
+    baselines = {m: baseline_column(runs, m) for m in METRICS}
+    with_baseline = all(b is not None for b in baselines.values())
+    writer.writerow(
+        ["metric", "sequence", *(r.label for r in runs), *([BASELINE] if with_baseline else [])]
+    )
     for metric in METRICS:
-        for seq, values in table_rows(runs, metric):
-            writer.writerow([metric, seq, *("" if v is None else v for v in values)])
+        baseline = baselines[metric]
+        for i, (seq, values) in enumerate(table_rows(runs, metric)):
+            cells = values + ([baseline[i]] if with_baseline and baseline else [])
+            writer.writerow([metric, seq, *("" if v is None else v for v in cells)])
     return out.getvalue()
-
-
-def _seq_len(run: Run) -> int | None:
-    config = run.path / "config.yaml"
-    if not config.exists():
-        return None
-    return yaml.safe_load(config.read_text()).get("data", {}).get("seq_len")
 
 
 def by_seq_len(runs: list[Run]) -> bool:
     """Whether the runs differ in ``data.seq_len`` (a sequence-length study)."""
-    lengths = [_seq_len(r) for r in runs]
+    lengths = [r.seq_len for r in runs]
     return None not in lengths and len(set(lengths)) > 1
 
 
+def _curves(runs: list[Run]) -> dict[str, list[int]]:
+    """Run indices per setting of the overrides other than the sequence length."""
+    common = set.intersection(*(set(r.overrides) for r in runs))
+    curves: dict[str, list[int]] = {}
+    for i, run in enumerate(runs):
+        other = [o for o in run.overrides if o not in common and not o.startswith(f"{SEQ_LEN}=")]
+        curves.setdefault(" ".join(other) or "mean", []).append(i)
+    return curves
+
+
+def _figure(width: float, height: float, columns: int = 1) -> tuple[Figure, list[Any]]:
+    # Agg canvas without pyplot, as vo.plots: no display, no global figure state.
+    figure = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure, [figure.add_subplot(1, columns, i + 1) for i in range(columns)]
+
+
 def plot(runs: list[Run]) -> Figure:
-    """Mean t_rel and ATE against sequence length, or per run when the length is fixed."""
-    lengths = [_seq_len(r) for r in runs]
-    by_length = by_seq_len(runs)
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    """Mean t_rel and ATE over the sequences against sequence length, or per run.
+
+    Against sequence length when the runs differ in it (one line per setting of the other
+    overrides, e.g. per variant of a variant x length grid); otherwise one bar per run.
+    """
+    figure, axes = _figure(9.0, 3.5, columns=2)
     for ax, metric in zip(axes, ("t_rel", "ate"), strict=True):
-        means = dict(zip([r.label for r in runs], table_rows(runs, metric)[-2][1], strict=True))
-        if by_length:
-            pairs = sorted(
-                (n, m) for n, m in zip(lengths, means.values(), strict=True) if m is not None
-            )
-            ax.plot([p[0] for p in pairs], [p[1] for p in pairs], marker="o")
+        means = table_rows(runs, metric)[-2][1]
+        if by_seq_len(runs):
+            for name, members in _curves(runs).items():
+                points = sorted(
+                    (runs[i].seq_len, means[i]) for i in members if means[i] is not None
+                )
+                ax.plot([p[0] for p in points], [p[1] for p in points], marker="o", label=name)
             ax.set_xlabel("sequence length (frames)")
+            ax.legend(fontsize=7)
         else:
-            ax.bar(range(len(runs)), [m if m is not None else 0.0 for m in means.values()])
-            ax.set_xticks(range(len(runs)), list(means), rotation=30, ha="right", fontsize=7)
+            ax.bar(range(len(runs)), [m if m is not None else math.nan for m in means])
+            ax.set_xticks(range(len(runs)), [r.label for r in runs], rotation=30, ha="right")
+            ax.tick_params(axis="x", labelsize=7)
         ax.set_ylabel(f"mean {METRICS[metric]}")
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
+    return figure
+
+
+def plot_name(runs: list[Run]) -> str:
+    """File name of `plot`'s figure: ``error_vs_seq_len.png`` or ``error_by_run.png``."""
+    return "error_vs_seq_len.png" if by_seq_len(runs) else "error_by_run.png"
+
+
+def top_view_plane(run: Run) -> str:
+    """``"xz"`` (KITTI-like street data: camera y points down) or ``"xy"`` (TUM rooms: z up)."""
+    data = run.config.get("data", {})
+    return "xy" if data.get("layout", data.get("name")) == "tum" else "xz"
+
+
+def run_trajectories(run: Run) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``{sequence: (ground truth, estimate)}`` ``(N, 4, 4)`` of the run's validation.
+
+    Read from ``trajectories/<seq>_gt.txt`` and ``<seq>_est.txt`` (KITTI format) that
+    ``vo.train`` writes next to ``results.json``.
+    """
+    folder = run.path / "trajectories"
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for gt_file in sorted(folder.glob("*_gt.txt"), key=_natural_key):
+        seq = gt_file.name.removesuffix("_gt.txt")
+        est_file = folder / f"{seq}_est.txt"
+        if not est_file.exists():
+            raise DataError(est_file, f"missing: {gt_file.name} has no estimate next to it")
+        out[seq] = (read_kitti_poses(gt_file).poses, read_kitti_poses(est_file).poses)
+    return out
+
+
+def trajectory_figures(runs: list[Run]) -> dict[str, Figure]:
+    """One top view per validation sequence: every run's estimate over the ground truth."""
+    loaded = [run_trajectories(r) for r in runs]
+    figures: dict[str, Figure] = {}
+    for seq in sorted({s for t in loaded for s in t}, key=_natural_key):
+        estimates: Mapping[str, np.ndarray] = {
+            r.label: t[seq][1] for r, t in zip(runs, loaded, strict=True) if seq in t
+        }
+        gt = next(t[seq][0] for t in loaded if seq in t)
+        figures[seq] = plot_trajectory(gt, estimates, plane=top_view_plane(runs[0]), title=seq)
+    return figures
+
+
+def png_bytes(figure: Figure) -> bytes:
+    """The figure as PNG bytes (100 dpi)."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100)
+    return buffer.getvalue()
+
+
+def collect(folders: list[Path], out: Path) -> list[Run]:
+    """Read the runs below ``folders`` and write the tables and the plot into ``out``."""
+    runs = find_runs(folders)
+    label_runs(runs)
+    atomic_write_text(out / "results.md", markdown(runs), overwrite=True)
+    atomic_write_text(out / "results.csv", csv_text(runs), overwrite=True)
+    atomic_write_bytes(out / plot_name(runs), png_bytes(plot(runs)), overwrite=True)
+    return runs
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -161,17 +334,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("folders", nargs="+", type=Path, help="multirun or run folders")
     parser.add_argument("--out", type=Path, default=None, help="output folder")
     args = parser.parse_args(argv)
-    runs = find_runs(args.folders)
-    label_runs(runs)
     out = args.out or args.folders[0]
-    atomic_write_text(out / "results.md", markdown(runs), overwrite=True)
-    atomic_write_text(out / "results.csv", csv_text(runs), overwrite=True)
-    fig = plot(runs)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=100)
-    plt.close(fig)
-    name = "error_vs_seq_len.png" if by_seq_len(runs) else "error_by_run.png"
-    atomic_write_bytes(out / name, buffer.getvalue(), overwrite=True)
+    try:
+        runs = collect(args.folders, out)
+    except VOError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for job in incomplete_jobs(args.folders):
+        print(
+            f"warning: {job} has no results.json (failed, or report=false): left out",
+            file=sys.stderr,
+        )
     print(markdown(runs))
-    print(f"Wrote {out / 'results.md'}, {out / 'results.csv'} and {out / name} ({len(runs)} runs)")
+    print(
+        f"Wrote {out / 'results.md'}, {out / 'results.csv'} and {out / plot_name(runs)} "
+        f"({len(runs)} runs)"
+    )
     return 0

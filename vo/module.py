@@ -4,6 +4,14 @@ It builds the network and the loss from their configs through the registries, so
 paper's ablations are config overrides of this one class. Validation runs whole held-out
 sequences: window predictions are chained into one trajectory per sequence and scored with
 the KITTI drift and ATE metrics, next to a constant-velocity baseline.
+
+Each validation logs ``val/t_rel``, ``val/r_rel``, ``val/ate`` (and ``val/baseline/*``),
+``val/window_loss``, the memory statistics of `memory_statistics` (``val/memory_slots``,
+``val/memory_stored``, ``val/attention_entropy``, ``val/attention_entropy_ratio``; not for
+the tracking-only variant) and a top-view trajectory figure per sequence
+(``val/trajectory/<seq>``, TensorBoard and wandb). Under DDP every process validates whole
+sequences of its own: the metrics' states and the per-sequence results and trajectories
+are gathered, so every number (and figure, drawn by rank 0) covers all sequences.
 """
 
 from __future__ import annotations
@@ -16,15 +24,28 @@ import lightning as L
 import numpy as np
 import torch
 import torch.distributed as dist
+from torch import nn
+from torchmetrics import MeanMetric
 
-from vo.errors import VOError
+from vo.callbacks import log_figure
+from vo.errors import ConfigError, VOError
 from vo.geometry import targets_from_poses, vec_to_pose
 from vo.metrics import ate, kitti_drift
 from vo.metrics.baseline import constant_velocity_trajectory
 from vo.metrics.torchmetrics import AteMetric, KittiDriftMetric
 from vo.models.network import BeyondTrackingNet, NetworkOutput, build_network
+from vo.plots import plot_trajectory
 from vo.registry import LOSSES
 from vo.trajectory import chain_windows
+
+_MEAN_NAMES = (
+    "window_loss",
+    "memory_slots",
+    "memory_stored",
+    "attention_entropy",
+    "attention_entropy_ratio",
+)
+"""Validation means logged as ``val/<name>``: the window loss and `memory_statistics`."""
 
 
 class NonFiniteLossError(VOError, FloatingPointError):
@@ -46,17 +67,47 @@ def window_poses(output: NetworkOutput) -> torch.Tensor:
 
 
 def attention_entropy(weights: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Mean entropy (nats) of temporal attention weights over valid memory slots.
+    """Entropy (nats) of the temporal attention weights of each step over its valid slots.
 
     Args:
-        weights: ``(B, T-1, N)`` weights summing to one over valid slots.
-        mask: ``(B, T-1, N)`` validity of the slots.
+        weights: ``(..., N)`` weights summing to one over the valid slots (zero elsewhere).
+        mask: ``(..., N)`` validity of the slots.
 
     Returns:
-        Scalar mean entropy; 0 when a single slot is valid.
+        ``(...)`` entropies: ``log(n)`` for uniform weights over ``n`` valid slots, 0 when a
+        single slot is valid.
     """
     w = weights.clamp_min(1e-12)
-    return -(torch.where(mask.bool(), w * w.log(), torch.zeros_like(w))).sum(-1).mean()
+    return -torch.where(mask.bool(), w * w.log(), torch.zeros_like(w)).sum(-1)
+
+
+def memory_statistics(
+    mask: torch.Tensor, stored: torch.Tensor, weights: torch.Tensor | None
+) -> dict[str, torch.Tensor]:
+    """Per-step statistics of the memory and of the temporal attention over it.
+
+    Args:
+        mask: ``(B, K, N)`` bool buffer validity after each step.
+        stored: ``(B, K)`` bool, which steps entered the buffer.
+        weights: ``(B, K, N)`` temporal attention weights, or ``None`` (no attention).
+
+    Returns:
+        Flat per-step tensors: ``memory_slots`` ``(B*K,)`` valid slots after the step;
+        ``memory_stored`` ``(B*K,)`` 1 where the step's tracker state was stored (the
+        key-frame rate);
+        with weights also ``attention_entropy`` ``(B*K,)`` in nats and
+        ``attention_entropy_ratio`` ``(M,)``: the entropy over ``log(valid slots)`` of the
+        ``M`` steps with at least two valid slots (1: uniform weights as in the ``average``
+        ablation, lower: attention selects slots).
+    """
+    valid = mask.sum(-1)
+    stats = {"memory_slots": valid.flatten().double(), "memory_stored": stored.flatten().double()}
+    if weights is not None:
+        entropy = attention_entropy(weights, mask).double()
+        several = valid >= 2
+        stats["attention_entropy"] = entropy.flatten()
+        stats["attention_entropy_ratio"] = entropy[several] / valid[several].double().log()
+    return stats
 
 
 class VOModule(L.LightningModule):
@@ -80,9 +131,16 @@ class VOModule(L.LightningModule):
         self.val_ate = AteMetric(align=self.ate_align)
         self.base_drift = KittiDriftMetric()
         self.base_ate = AteMetric(align=self.ate_align)
+        # Means over every validation window / step of every process, reduced at epoch end
+        # (torchmetrics states), so ranks may see different numbers of batches.
+        self.val_means = nn.ModuleDict(
+            {name: MeanMetric().set_dtype(torch.float64) for name in _MEAN_NAMES}
+        )
         self.skipped_batches = 0
         self._windows: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
         self.val_results: dict[str, dict[str, float]] = {}
+        # Optimiser step the results belong to, so the final report can reuse them.
+        self.val_results_step: int | None = None
         self.val_trajectories: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     def forward(self, images: torch.Tensor) -> NetworkOutput:
@@ -120,19 +178,30 @@ class VOModule(L.LightningModule):
         return loss
 
     # validation ----------------------------------------------------------------------
+    def setup(self, stage: str) -> None:
+        """Check that every process gets at least one whole validation sequence."""
+        datamodule = getattr(self.trainer, "datamodule", None)
+        world = self.trainer.world_size
+        if stage not in ("fit", "validate") or datamodule is None or world < 2:
+            return
+        names = datamodule.sequence_names("val")
+        if len(names) < world:
+            raise ConfigError(
+                f"{world} processes (trainer.devices x trainer.num_nodes) but "
+                f"{len(names)} validation sequence(s) {names}: whole-sequence validation gives "
+                "each process whole sequences, so it needs at least one per process; add "
+                "validation sequences (data.val_sequences, or data.held_out for synthetic "
+                "data) or use fewer devices"
+            )
+
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         output, losses = self._losses(batch)
         batch_size = batch["images"].shape[0]
-        self.log("val/window_loss", losses["loss"], batch_size=batch_size, sync_dist=True)
-        mask = output.memory_mask
-        if mask is not None and mask.numel():
-            self.log("val/memory_slots", mask[:, -1].float().sum(-1).mean(), batch_size=batch_size)
-            if output.attention is not None:
-                self.log(
-                    "val/attention_entropy",
-                    attention_entropy(output.attention, mask),
-                    batch_size=batch_size,
-                )
+        self.val_means["window_loss"].update(losses["loss"].detach().double(), batch_size)
+        if self.net.attention is not None:
+            stats = memory_statistics(output.memory_mask, output.stored, output.attention)
+            for name, values in stats.items():
+                self.val_means[name].update(values)
         poses = window_poses(output).double().cpu().numpy()
         frames = batch["frame_idx"].cpu().numpy()
         for seq, idx, window in zip(batch["sequence"], frames, poses, strict=True):
@@ -141,10 +210,14 @@ class VOModule(L.LightningModule):
     def on_validation_epoch_start(self) -> None:
         self._windows.clear()
 
-    def on_validation_epoch_end(self) -> None:
+    def _score_sequences(
+        self,
+    ) -> tuple[dict[str, dict[str, float]], dict[str, tuple[np.ndarray, np.ndarray]]]:
+        """Chain this process's windows per sequence, score them and update the metrics."""
         datamodule = self.trainer.datamodule
         motion = datamodule.mean_relative_motion()
         results: dict[str, dict[str, float]] = {}
+        trajectories: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for seq, windows in sorted(self._windows.items()):
             _, est = chain_windows(windows)
             gt = datamodule.sequence_trajectory("val", seq).poses
@@ -168,29 +241,72 @@ class VOModule(L.LightningModule):
                 "baseline_ate": ate(gt, base, align=self.ate_align).rmse,
                 "frames": float(len(gt)),
             }
-            self.val_trajectories[seq] = (gt, est)
+            trajectories[seq] = (gt, est)
+        return results, trajectories
+
+    def on_validation_epoch_end(self) -> None:
+        if self.trainer.sanity_checking:
+            # The sanity check sees a few batches, not whole sequences: nothing to score.
+            self._windows.clear()
+            for mean in self.val_means.values():
+                mean.reset()
+            return
+        results, trajectories = self._score_sequences()
         self._windows.clear()
         if dist.is_available() and dist.is_initialized():
+            # Every rank holds whole sequences of its own; all of them enter the results.
             gathered: list[Any] = [None] * dist.get_world_size()
-            dist.all_gather_object(gathered, results)
-            results = {k: v for part in gathered for k, v in part.items()}
-        pooled = {}
+            dist.all_gather_object(gathered, (results, trajectories))
+            results = {k: v for part, _ in gathered for k, v in part.items()}
+            trajectories = {k: v for _, part in gathered for k, v in part.items()}
+        # compute() concatenates the per-segment / per-frame errors of every process.
+        logged: dict[str, float] = {}
         for prefix, drift, ate_metric in (
             ("val", self.val_drift, self.val_ate),
             ("val/baseline", self.base_drift, self.base_ate),
         ):
             d, a = drift.compute(), ate_metric.compute()
-            pooled[f"{prefix}/t_rel"] = float(d["t_rel"])
-            pooled[f"{prefix}/r_rel"] = float(d["r_rel"])
-            pooled[f"{prefix}/ate"] = float(a["rmse"])
+            logged[f"{prefix}/t_rel"] = float(d["t_rel"])
+            logged[f"{prefix}/r_rel"] = float(d["r_rel"])
+            logged[f"{prefix}/ate"] = float(a["rmse"])
             drift.reset()
             ate_metric.reset()
-        for key, value in pooled.items():
+        pooled = dict(logged)
+        for name, mean in self.val_means.items():
+            if mean.update_called:
+                logged[f"val/{name}"] = float(mean.compute())
+            mean.reset()
+        for key, value in logged.items():
             # Sequences shorter than 100 m have no drift segments: nothing to log there.
             if math.isfinite(value):
-                self.log(key, value, prog_bar=key in ("val/t_rel", "val/ate"))
+                # Every rank holds the same reduced value; sync_dist with max keeps it exact
+                # (and silences Lightning's warning) where a mean over ranks could round.
+                self.log(
+                    key,
+                    value,
+                    prog_bar=key in ("val/t_rel", "val/ate"),
+                    sync_dist=True,
+                    reduce_fx="max",
+                )
+        results = dict(sorted(results.items()))
         results["all"] = {k.removeprefix("val/").replace("/", "_"): v for k, v in pooled.items()}
         self.val_results = results
+        self.val_results_step = self.global_step
+        self.val_trajectories = dict(sorted(trajectories.items()))
+        if self.cfg.get("val", {}).get("figures", True) and self.trainer.is_global_zero:
+            self._log_trajectory_figures()
+
+    def _log_trajectory_figures(self) -> None:
+        """A top view of each validation sequence (model, baseline, ground truth)."""
+        datamodule = self.trainer.datamodule
+        motion = datamodule.mean_relative_motion()
+        plane = "xz" if datamodule.trajectory_format == "kitti" else "xy"
+        for seq, (gt, est) in self.val_trajectories.items():
+            base = constant_velocity_trajectory(motion, len(gt))
+            figure = plot_trajectory(
+                gt, {"model": est, "constant velocity": base}, plane=plane, title=seq
+            )
+            log_figure(self.trainer, f"val/trajectory/{seq}", figure, self.global_step)
 
     # optimisation --------------------------------------------------------------------
     def configure_optimizers(self) -> dict[str, Any]:

@@ -25,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 from vo.callbacks import build_callbacks, build_loggers
 from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
+from vo.data.sampling import LoaderPositionCallback
 from vo.errors import ConfigError
 from vo.files import atomic_write_text
 from vo.module import VOModule
@@ -98,14 +99,16 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     trainer = L.Trainer(
         **plain["trainer"],
         logger=build_loggers(plain, run_name, group) or False,
-        callbacks=build_callbacks(plain, run_dir),
+        callbacks=[*build_callbacks(plain, run_dir), LoaderPositionCallback()],
         default_root_dir=run_dir,
     )
     ckpt = resolve_checkpoint(plain.get("ckpt_path"), run_dir)
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt, weights_only=True)
     results: dict[str, Any] = {}
     if plain.get("report", True) and not plain["trainer"].get("fast_dev_run"):
-        trainer.validate(module, datamodule=datamodule, verbose=False)
+        # The fit's last validation is reused when it ran at the final step.
+        if module.val_results_step != trainer.global_step:
+            trainer.validate(module, datamodule=datamodule, verbose=False)
         results = module.val_results
         if trainer.is_global_zero:
             atomic_write_text(

@@ -3,10 +3,10 @@
 # sequences 00, 02, 08, 09 for training and 03-07, 10 for testing, full-width FlowNetS
 # (pretrained on FlyingChairs: pass model.encoder.pretrained=/path/to/flownets.pth.tar),
 # Adam (0.9, 0.99), weight decay 4e-4, lr 1e-4 halved every 60k steps, batch 4, 150k steps.
+# Add trainer=gpu for bf16 on a GPU (the default trainer picks the GPU in fp32).
 # python -m vo.train +experiment=kitti_paper data.root=/data/kitti/odometry/dataset
 defaults:
   - override /data: kitti
-  - override /trainer: gpu
 experiment: kitti_paper
 data:
   seq_len: 11
@@ -16,6 +16,9 @@ data:
 model:
   encoder:
     width: 1.0
+    # The paper keeps FlowNet's own layers (no BatchNorm), as in FlowNetPytorch's
+    # `flownets` checkpoint; use true with a `flownets_bn` checkpoint.
+    batch_norm: false
 optim:
   lr: 1.0e-4
   step_size: 60000

@@ -3,10 +3,10 @@
 # windows, k = 1, memory thresholds 0.01 rad / 0.01 m (set by data=tum), the 19 training
 # and 10 test sequences of the supplementary tables (data.train_sequences / test_sequences
 # in conf/data/tum.yaml), full-width FlowNetS, the same optimiser schedule as KITTI.
+# Add trainer=gpu for bf16 on a GPU (the default trainer picks the GPU in fp32).
 # python -m vo.train +experiment=tum_paper data.root=/data/tum
 defaults:
   - override /data: tum
-  - override /trainer: gpu
 experiment: tum_paper
 data:
   seq_len: 11
@@ -14,6 +14,9 @@ data:
 model:
   encoder:
     width: 1.0
+    # The paper keeps FlowNet's own layers (no BatchNorm), as in FlowNetPytorch's
+    # `flownets` checkpoint; use true with a `flownets_bn` checkpoint.
+    batch_norm: false
 optim:
   lr: 1.0e-4
   step_size: 60000

@@ -1,0 +1,337 @@
+"""Experiments, results collection and the report notebook, end to end on the tiny config.
+
+Two real multiruns are shared by the module: the paper's ablation suite
+(``-m +experiment=ablation_suite``, the basic launcher) and a two-value sequence-length sweep
+(``-m data.seq_len=3,4`` through ``hydra/launcher=joblib``). ``tools/collect_results.py``
+runs on each as a user runs it, and the notebook executes on the suite.
+
+The notebook runs in a kernel started from a kernelspec written into a temporary folder
+whose ``argv`` is this interpreter (``sys.executable -m ipykernel_launcher``), so it uses
+the venv's python and ``vo`` whatever kernels the machine has installed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.image
+import nbformat
+import pytest
+import yaml
+from hydra import compose, initialize_config_module
+from jupyter_client.kernelspec import KernelSpecManager
+from jupyter_client.manager import KernelManager
+from nbclient import NotebookClient
+
+from tests.framework.test_train import run_train
+from tests.tiny import compose_train
+from vo.collect import find_runs, incomplete_jobs, label_runs, markdown, table_rows
+from vo.config import to_plain, validate
+from vo.errors import DataError
+
+REPO = Path(__file__).resolve().parents[2]
+NOTEBOOK = REPO / "notebooks" / "ablation_report.ipynb"
+# Two optimiser steps and no validation during fit (the interval exceeds them): the final
+# report validation alone writes results.json. Keeps each job to a few seconds.
+FAST = ["trainer.max_steps=2", "trainer.val_check_interval=8", "report=true"]
+VARIANTS = {  # variant: (memory policy, attention or None)
+    "full": ("parallax", "spatial_temporal"),
+    "tracking": ("none", None),
+    "temp": ("parallax", "average"),
+    "spat": ("parallax", "temporal"),
+}
+
+
+def _jobs(sweep: Path) -> list[Path]:
+    return sorted(
+        (p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)
+    )
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory: pytest.TempPathFactory, cache: Path) -> Path:
+    """The ablation suite as one multirun (four jobs in one process)."""
+    out = tmp_path_factory.mktemp("suite")
+    sweep = out / "sweep"
+    run_train(
+        ["+experiment=ablation_suite", *FAST, f"hydra.sweep.dir={sweep}"],
+        out,
+        cache,
+        flags=("-m",),
+    )
+    return sweep
+
+
+@pytest.fixture(scope="module")
+def lengths(tmp_path_factory: pytest.TempPathFactory, cache: Path) -> Path:
+    """``data.seq_len=3,4`` as a multirun run by the joblib launcher (two processes)."""
+    out = tmp_path_factory.mktemp("lengths")
+    sweep = out / "sweep"
+    run_train(
+        [
+            "hydra/launcher=joblib",
+            "hydra.launcher.n_jobs=2",
+            "data.seq_len=3,4",
+            *FAST,
+            f"hydra.sweep.dir={sweep}",
+        ],
+        out,
+        cache,
+        flags=("-m",),
+    )
+    return sweep
+
+
+def collect_results(folder: Path) -> subprocess.CompletedProcess[str]:
+    proc = subprocess.run(
+        [sys.executable, "tools/collect_results.py", str(folder)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def read_table(path: Path) -> dict[tuple[str, str], dict[str, str]]:
+    """``results.csv`` as ``{(metric, sequence): {column: cell}}``."""
+    with path.open() as handle:
+        return {(r["metric"], r["sequence"]): r for r in csv.DictReader(handle)}
+
+
+def check_every_run_in_tables(sweep: Path, labels: dict[Path, str]) -> None:
+    """Every job's results.json numbers are in results.csv (exactly) and results.md."""
+    table = read_table(sweep / "results.csv")
+    text = (sweep / "results.md").read_text()
+    header = next(line for line in text.splitlines() if line.startswith("| sequence"))
+    assert [c.strip() for c in header.strip("|").split("|")][1:-1] == list(labels.values())
+    for job, label in labels.items():
+        results = json.loads((job / "results.json").read_text())
+        assert set(results) == {"02", "all"}
+        for metric in ("t_rel", "r_rel", "ate"):
+            for seq, row in (("02", "02"), ("all", "all (pooled)")):
+                value = results[seq][metric]
+                cell = table[(metric, row)][label]
+                if value is None:  # drift needs 100 m of path; the tiny sequences are shorter
+                    assert cell == ""
+                else:
+                    assert float(cell) == value
+                    assert f"{value:.3f}" in text
+        assert math.isfinite(results["all"]["ate"])
+        # The constant-velocity baseline is the same for every run of the same data.
+        assert float(table[("ate", "all (pooled)")]["constant velocity"]) == pytest.approx(
+            results["all"]["baseline_ate"], rel=1e-12
+        )
+
+
+def check_png(path: Path) -> None:
+    image = matplotlib.image.imread(path)
+    assert image.shape[0] > 100 and image.shape[1] > 100
+    assert image[..., :3].std() > 0  # not a blank canvas
+
+
+# The ablation suite ------------------------------------------------------------------------
+@pytest.mark.slow
+def test_ablation_suite_runs_the_four_variants_and_collects(suite: Path) -> None:
+    jobs = _jobs(suite)
+    assert len(jobs) == 4
+    labels = {}
+    for job, (variant, (memory, attention)) in zip(jobs, VARIANTS.items(), strict=True):
+        config = yaml.safe_load((job / "config.yaml").read_text())
+        assert (config["variant"], config["experiment"]) == (variant, "ablation_suite")
+        assert config["model"]["memory"]["name"] == memory
+        if attention is not None:
+            assert config["model"]["attention"]["name"] == attention
+        labels[job] = f"variant={variant}"
+    proc = collect_results(suite)
+    assert "(4 runs)" in proc.stdout
+    assert not proc.stderr.strip()
+    check_every_run_in_tables(suite, labels)
+    # The suite's runs share their sequence length: one bar per run.
+    check_png(suite / "error_by_run.png")
+    assert not (suite / "error_vs_seq_len.png").exists()
+
+
+@pytest.mark.slow
+def test_sequence_length_sweep_collects_with_a_curve(lengths: Path) -> None:
+    jobs = _jobs(lengths)
+    assert [yaml.safe_load((j / "config.yaml").read_text())["data"]["seq_len"] for j in jobs] == [
+        3,
+        4,
+    ]
+    collect_results(lengths)
+    check_every_run_in_tables(lengths, {jobs[0]: "data.seq_len=3", jobs[1]: "data.seq_len=4"})
+    check_png(lengths / "error_vs_seq_len.png")
+
+
+@pytest.mark.slow
+def test_collect_several_folders_and_a_missing_job(
+    suite: Path, lengths: Path, tmp_path: Path
+) -> None:
+    # Several multiruns into one table; the common overrides (the tiny config) drop out.
+    runs = find_runs([suite, lengths])
+    label_runs(runs)
+    assert len(runs) == 6
+    # The suite ran at the tiny config's seq_len=4, which the sweep's first job does not share.
+    assert runs[0].label == "variant=full data.seq_len=4 +experiment=ablation_suite"
+    assert [r.label for r in runs[-2:]] == ["data.seq_len=3", "data.seq_len=4"]
+    means = dict(zip([r.label for r in runs], table_rows(runs, "ate")[-2][1], strict=True))
+    for run in runs:
+        assert means[run.label] == run.results["02"]["ate"]  # one sequence: mean = itself
+    # A job folder without results.json (a failed job) is named, never silently dropped.
+    (lengths / "7" / ".hydra").mkdir(parents=True)
+    (lengths / "7" / ".hydra" / "overrides.yaml").write_text("- data.seq_len=9\n")
+    try:
+        assert incomplete_jobs([lengths]) == [lengths / "7"]
+        proc = subprocess.run(
+            [sys.executable, "tools/collect_results.py", str(lengths), "--out", str(tmp_path)],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert proc.returncode == 0
+        assert f"warning: {lengths / '7'} has no results.json" in proc.stderr
+        assert (tmp_path / "results.csv").is_file()
+    finally:
+        (lengths / "7" / ".hydra" / "overrides.yaml").unlink()
+        (lengths / "7" / ".hydra").rmdir()
+        (lengths / "7").rmdir()
+
+
+# The notebook -----------------------------------------------------------------------------
+def test_notebook_is_stripped() -> None:
+    notebook = nbformat.read(NOTEBOOK, as_version=4)
+    nbformat.validate(notebook)
+    for cell in notebook.cells:
+        if cell.cell_type == "code":
+            assert cell.outputs == [] and cell.execution_count is None
+
+
+@pytest.mark.slow
+def test_notebook_executes_on_the_suite(
+    suite: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spec = tmp_path / "kernels" / "vo-venv"
+    spec.mkdir(parents=True)
+    argv = [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"]
+    (spec / "kernel.json").write_text(
+        json.dumps({"argv": argv, "display_name": "vo venv", "language": "python"})
+    )
+    manager = KernelManager(
+        kernel_name="vo-venv",
+        kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(spec.parent)]),
+    )
+    monkeypatch.setenv("VO_MULTIRUN", str(suite))
+    notebook = nbformat.read(NOTEBOOK, as_version=4)
+    client = NotebookClient(
+        notebook,
+        km=manager,
+        timeout=120,
+        resources={"metadata": {"path": str(NOTEBOOK.parent)}},
+    )
+    client.execute()
+    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    text = "".join(o.get("text", "") for o in outputs)
+    assert f"{suite}: 4 runs" in text
+    tables = [o.data["text/markdown"] for o in outputs if "text/markdown" in o.get("data", {})]
+    runs = find_runs([suite])
+    label_runs(runs)
+    assert tables == [markdown(runs)]
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert len(images) == 2  # one validation sequence's trajectories, then the error plot
+
+
+# Every experiment on the synthetic default -------------------------------------------------
+EXPERIMENTS = sorted(p.stem for p in (REPO / "conf" / "experiment").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_experiment_is_valid_on_synthetic_data(experiment: str, tmp_path: Path) -> None:
+    cfg = compose_train([f"+experiment={experiment}", "data=synthetic"], tmp_path)
+    validate(to_plain(cfg))
+    assert cfg.data.name == "synthetic"
+    assert cfg.experiment == experiment
+
+
+@pytest.mark.parametrize("variant", ["tracking", "temp", "spat", "full"])
+def test_ablation_experiment_is_its_suite_variant(variant: str, tmp_path: Path) -> None:
+    # The suite sweeps `variant`; the single-ablation files must build the same model.
+    name = "full" if variant == "full" else f"ablation_{variant}"
+    alone = compose_train([f"+experiment={name}"], tmp_path)
+    swept = compose_train(["+experiment=ablation_suite", f"variant={variant}"], tmp_path)
+    assert alone.model == swept.model and alone.variant == swept.variant == variant
+
+
+def _hydra_config(overrides: list[str]):
+    with initialize_config_module(config_module="vo.conf", version_base="1.3"):
+        return compose("train", overrides=overrides, return_hydra_config=True).hydra
+
+
+def test_sweeps_are_defined_in_the_files() -> None:
+    assert dict(_hydra_config(["+experiment=ablation_suite"]).sweeper.params) == {
+        "variant": "full,tracking,temp,spat"
+    }
+    assert dict(_hydra_config(["+experiment=seq_len_sweep"]).sweeper.params) == {
+        "data.seq_len": "5,7,9,11"
+    }
+
+
+def test_launchers_compose() -> None:
+    joblib = _hydra_config(["hydra/launcher=joblib"]).launcher
+    assert joblib._target_.endswith("JoblibLauncher")
+    slurm = _hydra_config(
+        [
+            "hydra/launcher=submitit_slurm",
+            "+experiment=ablation_suite",
+            "hydra.launcher.gpus_per_node=4",
+        ]
+    ).launcher
+    assert slurm._target_.endswith("SlurmLauncher") and slurm.gpus_per_node == 4
+
+
+# vo.collect on bad input --------------------------------------------------------------------
+def test_collect_errors_name_the_file(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="no such folder"):
+        find_runs([tmp_path / "nothing"])
+    with pytest.raises(DataError, match=r"no results\.json"):
+        find_runs([tmp_path])
+    (tmp_path / "0").mkdir()
+    (tmp_path / "0" / "results.json").write_text('{"02": {"ate": 1.0},\n "all": }')
+    with pytest.raises(DataError) as err:
+        find_runs([tmp_path])
+    assert str(err.value).startswith(f"{tmp_path / '0' / 'results.json'}:2: not valid JSON")
+    proc = subprocess.run(
+        [sys.executable, "tools/collect_results.py", str(tmp_path)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2 and "error:" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_runs_in_job_order_and_labelled_by_their_differences(tmp_path: Path) -> None:
+    for job in range(11):
+        folder = tmp_path / str(job)
+        (folder / ".hydra").mkdir(parents=True)
+        (folder / ".hydra" / "overrides.yaml").write_text(f"- seed={job}\n- data.frames=24\n")
+        result = {"02": {"ate": float(job)}, "all": {"ate": float(job)}}
+        (folder / "results.json").write_text(json.dumps(result))
+    runs = find_runs([tmp_path])
+    label_runs(runs)
+    assert [r.label for r in runs] == [f"seed={j}" for j in range(11)]
+    rows = dict(table_rows(runs, "ate"))
+    assert rows["mean"] == [float(j) for j in range(11)]

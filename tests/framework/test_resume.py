@@ -1,0 +1,90 @@
+"""Surviving SIGKILL: a killed training resumes from last.ckpt and ends at the same weights
+as an uninterrupted run; a non-finite loss stops the run (or is skipped) with a clear report."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from tests.framework.test_train import REPO, losses, run_train
+from tests.tiny import TINY
+
+STEPS = 16
+RUN = [
+    f"trainer.max_steps={STEPS}",
+    "trainer.val_check_interval=8",
+    "callbacks.checkpoint.every_n_train_steps=2",
+    "seed=3",
+    "report=false",
+    # Augmentation and random offsets draw random numbers per window: they must replay too.
+    "data.augment.reverse_prob=0.5",
+    "data.augment.jitter_prob=0.5",
+    "data.random_offset=true",
+    "data.train_step=2",
+]
+
+
+def _weights(run_dir: Path) -> dict[str, torch.Tensor]:
+    ckpt = torch.load(run_dir / "checkpoints" / "last.ckpt", weights_only=True)
+    assert ckpt["global_step"] == STEPS
+    return ckpt["state_dict"]
+
+
+def _step(path: Path) -> int:
+    try:
+        return int(torch.load(path, weights_only=True)["global_step"])
+    except (FileNotFoundError, RuntimeError, EOFError):
+        return -1
+
+
+@pytest.mark.slow
+def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    whole = tmp_path / "whole"
+    run_train([f"hydra.run.dir={whole}", *RUN], tmp_path, cache)
+
+    killed = tmp_path / "killed"
+    env = {**os.environ, "VO_OUTPUT_DIR": str(tmp_path), "VO_CACHE_DIR": str(cache)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vo.train", *TINY, f"hydra.run.dir={killed}", *RUN],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    last = killed / "checkpoints" / "last.ckpt"
+    deadline = time.monotonic() + 300
+    while _step(last) < 4 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    stopped_at = _step(last)
+    assert 0 < stopped_at < STEPS, f"the run was not killed mid-way (step {stopped_at})"
+
+    run_train([f"hydra.run.dir={killed}", "ckpt_path=last", *RUN], tmp_path, cache)
+    expected, resumed = _weights(whole), _weights(killed)
+    assert expected.keys() == resumed.keys()
+    for key, value in expected.items():
+        torch.testing.assert_close(resumed[key], value, rtol=1e-5, atol=1e-6, msg=key)
+    # The resumed run continued the logged curve where the kill left it.
+    assert losses(killed)[-1] == pytest.approx(losses(whole)[-1], rel=1e-5)
+
+
+@pytest.mark.slow
+def test_nonfinite_loss_stops_naming_the_batch(tmp_path: Path) -> None:
+    proc = run_train(
+        [f"hydra.run.dir={tmp_path / 'run'}", "optim.lr=1e30", "trainer.gradient_clip_val=null"],
+        tmp_path,
+        tmp_path / "cache",
+        check=False,
+    )
+    assert proc.returncode != 0
+    assert "non-finite loss" in proc.stderr
+    assert "frames" in proc.stderr and "nonfinite_loss=skip" in proc.stderr
