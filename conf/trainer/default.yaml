@@ -19,8 +19,11 @@ log_every_n_steps: 10
 precision: 32-true
 # Clip the global gradient norm (0 or null disables).
 gradient_clip_val: 1.0
-# Deterministic algorithms (needed for bit-identical reruns on CPU; slower on GPU).
-deterministic: true
+# torch.use_deterministic_algorithms. Off: on the CPU a run is already repeatable for a
+# given seed and thread count (the tests check this, including resume after a kill), and
+# deterministic mode made a CPU training step about 3x slower. Set true on GPUs for
+# bit-identical reruns (at a speed cost).
+deterministic: false
 # Run one batch of train/val to smoke-test a config.
 fast_dev_run: false
 # Sanity-check validation batches before training (0 skips).
