@@ -1,24 +1,172 @@
-"""The model benchmark runs and reports every part (tiny sizes; no timing is asserted)."""
+"""The speed paths equal the plain ones, and the benchmark's stage split covers the step."""
 
 from __future__ import annotations
 
-import json
+import pytest
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
 
 from tests.models.compose import compose_model
-from vo.bench.model import bench_case, model_config
+from vo.bench.model import QUICK_OVERRIDES, ModelCase, count_gflop
+from vo.geometry import targets_from_poses
+from vo.models.convlstm import ConvLSTMCell, LSTMState
+from vo.models.encoders import FLOWNETS_LAYERS, scaled
+from vo.models.network import BeyondTrackingNet, build_network
+from vo.models.tracker import ConvLSTMTracker
+from vo.registry import LOSSES
 
 
-def test_bench_case_reports_parts_and_flops() -> None:
-    cfg = compose_model(["model/encoder=light", "model.encoder.channels=[4,8]"], seq_len=3)
-    record = bench_case("tiny", 1.0, 32, 32, 3, 2, tracking_only=False, repeats=1, model_cfg=cfg)
-    json.dumps(record)
-    assert set(record["parts_ms"]) == {"encoder", "tracker", "memory_attention", "refiner", "loss"}
-    assert all(v["forward_ms"] > 0 for v in record["parts_ms"].values())
-    flops = record["gflops_train_step"]
-    assert flops["total"] > 0 and {"encoder", "tracker", "refiner"} <= set(flops)
-    assert flops["encoder"] + flops["tracker"] + flops["refiner"] <= flops["total"] * (1 + 1e-9)
+def _stepped(cell: ConvLSTMCell, x: Tensor, state: LSTMState | None) -> tuple[Tensor, LSTMState]:
+    hidden = []
+    for k in range(x.shape[1]):
+        state = cell(x[:, k], state)
+        hidden.append(state[0])
+    assert state is not None
+    return torch.stack(hidden, 1), state
 
 
-def test_bench_model_config_is_the_yaml_default() -> None:
-    yaml = compose_model(["model.encoder.width=0.25"], seq_len=5, theta_rot=0.005, theta_trans=0.6)
-    assert model_config(0.25, 5, tracking_only=False) == yaml
+@pytest.mark.parametrize("with_state", [False, True])
+@pytest.mark.parametrize("channels_last", [False, True])
+def test_convlstm_sequence_equals_stepping_forward_and_backward(
+    with_state: bool, channels_last: bool
+) -> None:
+    torch.manual_seed(0)
+    cell = ConvLSTMCell(3, 4, kernel_size=3).double()
+    if channels_last:
+        cell.to(memory_format=torch.channels_last)
+    x = torch.randn(2, 5, 3, 4, 6, dtype=torch.float64, requires_grad=True)
+    state = None
+    if with_state:
+        state = (torch.randn(2, 4, 4, 6, dtype=torch.float64),) * 2
+    grad = torch.randn(2, 5, 4, 4, 6, dtype=torch.float64)
+    results = []
+    for run in (_stepped, ConvLSTMCell.sequence):
+        cell.zero_grad()
+        x.grad = None
+        hidden, (h, c) = run(cell, x, state)
+        (hidden * grad).sum().backward()
+        results.append((hidden, h, c, x.grad, cell.gates.weight.grad, cell.gates.bias.grad))
+    for ref, fast in zip(*results, strict=True):
+        torch.testing.assert_close(fast, ref, rtol=0, atol=1e-12)
+
+
+def test_convlstm_sequence_of_one_step_is_the_cell_call() -> None:
+    cell = ConvLSTMCell(3, 4)
+    x = torch.randn(2, 1, 3, 5, 5)
+    hidden, (h, c) = cell.sequence(x)
+    h_ref, c_ref = cell(x[:, 0])
+    assert torch.equal(hidden[:, 0], h_ref) and torch.equal(h, h_ref) and torch.equal(c, c_ref)
+    with pytest.raises(ValueError, match=r"\(B, K >= 1, 3, h, w\)"):
+        cell.sequence(torch.zeros(2, 0, 3, 5, 5))
+
+
+def test_the_split_gate_convolution_is_the_fused_one() -> None:
+    # The identity the fast path rests on: conv([x, h], W) = conv(x, W_x) + conv(h, W_h).
+    torch.manual_seed(1)
+    cell = ConvLSTMCell(3, 4).double()
+    x, h = (
+        torch.randn(2, 3, 5, 6, dtype=torch.float64),
+        torch.randn(2, 4, 5, 6, dtype=torch.float64),
+    )
+    w, b = cell.gates.weight, cell.gates.bias
+    fused = F.conv2d(torch.cat((x, h), 1), w, b, padding=1)
+    split = F.conv2d(x, w[:, :3], b, padding=1) + F.conv2d(h, w[:, 3:], padding=1)
+    torch.testing.assert_close(split, fused, rtol=0, atol=1e-12)
+
+
+def test_tracker_sequence_equals_stepping() -> None:
+    torch.manual_seed(2)
+    tracker = ConvLSTMTracker(8, head_channels=4).double()
+    x = torch.randn(3, 4, 8, 2, 3, dtype=torch.float64)
+    outs, rels, state = [], [], None
+    for k in range(4):
+        out, rel, state = tracker(x[:, k], state)
+        outs.append(out)
+        rels.append(rel)
+    hidden, rel, (h, c) = tracker.sequence(x)
+    assert torch.equal(h, hidden[:, -1])
+    torch.testing.assert_close(hidden, torch.stack(outs, 1), rtol=0, atol=1e-12)
+    torch.testing.assert_close(rel, torch.stack(rels, 1), rtol=0, atol=1e-12)
+    assert state is not None
+    torch.testing.assert_close(c, state[1], rtol=0, atol=1e-12)
+
+
+class _StepOnlyTracker(nn.Module):
+    """A tracker plugin with only the per-step call of the contract."""
+
+    def __init__(self, inner: ConvLSTMTracker) -> None:
+        super().__init__()
+        self.inner = inner
+        self.out_channels = inner.out_channels
+
+    def forward(
+        self, x: Tensor, state: LSTMState | None = None
+    ) -> tuple[Tensor, Tensor, LSTMState]:
+        return self.inner(x, state)
+
+
+def test_a_tracker_without_sequence_gives_the_same_network_output() -> None:
+    torch.manual_seed(3)
+    cfg = compose_model(
+        ["model/encoder=light", "model.encoder.channels=[8,16]", "model.tracker.head_channels=8"],
+        seq_len=6,
+    )
+    net = build_network(cfg).double().eval()
+    step_only = BeyondTrackingNet(
+        net.encoder, _StepOnlyTracker(net.tracker), net.memory_policy, net.attention, net.refiner
+    )
+    images = torch.randn(2, 6, 3, 32, 32, dtype=torch.float64)
+    with torch.no_grad():
+        fast, plain = net(images), step_only(images)
+    torch.testing.assert_close(fast.rel, plain.rel, rtol=0, atol=1e-12)
+    torch.testing.assert_close(fast.abs, plain.abs, rtol=0, atol=1e-12)
+    assert torch.equal(fast.stored, plain.stored)
+
+
+def _tiny_case(variant: str) -> ModelCase:
+    extra = ["model/memory=none"] if variant == "tracking" else []
+    cfg = compose_model(
+        [o for o in QUICK_OVERRIDES if o.startswith("model.")] + extra, seq_len=3, theta_rot=0.005
+    )
+    return ModelCase(f"tiny/{variant}", cfg, {"name": "paper", "k": 100.0}, 64, 128, 3, 2, 1, 0)
+
+
+def _conv_gflop(width: float, pairs: int, height: int, image_width: int) -> float:
+    total, h, w = 0, height, image_width
+    for name, c_in, c_out, kernel, stride in FLOWNETS_LAYERS:
+        c_in = c_in if name == "conv1" else scaled(c_in, width)
+        h, w = (h + stride - 1) // stride, (w + stride - 1) // stride
+        total += 2 * pairs * h * w * scaled(c_out, width) * c_in * kernel * kernel
+    return total / 1e9
+
+
+@pytest.mark.parametrize("variant", ["full", "tracking"])
+def test_stage_flops_add_up_to_the_step_and_the_encoders_match_a_hand_count(variant: str) -> None:
+    case = _tiny_case(variant)
+    counts = count_gflop(case)
+    stages = counts["stages"]
+    expected = ["encoder", "tracker", "loss"]
+    if variant == "full":
+        expected[2:2] = ["memory_attention", "refiner"]
+    assert list(stages) == expected
+    # The stages are a partition of the step: together they do exactly its matmuls/convs.
+    total = sum(s["forward"] + s["backward"] for s in stages.values())
+    assert total == pytest.approx(counts["step"], rel=1e-9)
+    pairs = case.batch * (case.seq_len - 1)
+    encoder = _conv_gflop(case.model["encoder"]["width"], pairs, case.height, case.width)
+    assert stages["encoder"]["forward"] == pytest.approx(encoder, rel=1e-12)
+
+
+def test_count_gflop_runs_a_whole_step_on_the_meta_device() -> None:
+    # No .item() or data-dependent branch: a host read fails on meta tensors, as here.
+    with pytest.raises(RuntimeError):
+        torch.ones(1, device="meta").item()
+    case = _tiny_case("full")
+    with torch.device("meta"):
+        net = build_network(case.model)
+        images = torch.randn(2, 3, 3, 64, 128)
+        poses = torch.eye(4).expand(2, 3, 4, 4)
+        out = net(images)
+        LOSSES.build(case.loss)(out, *targets_from_poses(poses))["loss"].backward()
+    assert all(p.grad is not None and p.grad.is_meta for p in net.parameters())

@@ -1,28 +1,28 @@
 """Timing of KITTI drift, Sim(3) ATE and 1-frame RPE on KITTI 00, each beside evo.
 
-``python -m vo.bench.metrics [--quick]`` prints one JSON object a line. The data are the
-4541-pose KITTI 00 ground truth and ORB-SLAM2 estimate in ``trajectories/kitti`` of the
-shared data folder (``VO_SHARED_DATA`` overrides ``../shared/data``, as in the tests). The
+The data are the 4541-pose KITTI 00 ground truth and ORB-SLAM2 estimate in
+``trajectories/kitti`` of the shared data folder (``VO_SHARED_DATA`` overrides
+``../shared/data``, as in the tests); the quick mode takes their first `QUICK_POSES`. The
 reference for each of ours does the same work in the same run: evo's Sim(3) ``align`` +
 ``APE`` for ATE, evo's ``RPE`` for translation and for rotation for RPE; evo has no KITTI
 drift, so the drift is timed beside a direct transcription of the devkit's loops (every
-frame scanned, one segment at a time). Each time is the best of several repeats, in ms.
-Targets: drift under 50 ms; ATE no slower than evo; RPE at least 10 times faster than evo.
+frame scanned, one segment at a time). Times are medians of several repeats after one
+warm-up run (minimum and maximum beside them), in ms; the targets are judged on medians.
+Targets (full KITTI 00): drift under 50 ms; ATE no slower than evo; RPE at least 10 times
+faster than evo.
 """
 
 from __future__ import annotations
 
-import argparse
 import copy
-import json
 import math
 import os
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import torch
 
+from vo.bench.harness import RunOptions, environment, time_work
 from vo.metrics.ate import ate
 from vo.metrics.kitti import DEVKIT_LENGTHS, DEVKIT_STEP, kitti_drift
 from vo.metrics.rpe import rpe
@@ -38,19 +38,13 @@ DRIFT_TARGET_MS = 50.0
 RPE_TARGET_SPEEDUP = 10.0
 """1-frame RPE must be at least this many times faster than evo's."""
 
+QUICK_POSES = 1200
+"""Poses of KITTI 00 the quick mode uses (about 1 km: every drift length has segments)."""
+
 
 def shared_data() -> Path:
     """The shared data folder: ``$VO_SHARED_DATA`` or ``../shared/data`` beside the repo."""
     return Path(os.environ.get("VO_SHARED_DATA", REPO.parent / "shared" / "data"))
-
-
-def _best_ms(work: Callable[[], object], repeats: int) -> float:
-    best = math.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        work()
-        best = min(best, time.perf_counter() - start)
-    return 1e3 * best
 
 
 def _devkit_loops(gt: np.ndarray, est: np.ndarray) -> int:
@@ -78,15 +72,15 @@ def _devkit_loops(gt: np.ndarray, est: np.ndarray) -> int:
     return count
 
 
-def bench_metrics(quick: bool) -> list[dict[str, object]]:
+def bench_metrics(options: RunOptions) -> list[dict[str, object]]:
     """Time the three metrics on KITTI 00 beside their references.
 
     Args:
-        quick: fewer repeats (and the devkit transcription once) for a fast smoke run.
+        options: ``quick`` takes the first `QUICK_POSES` poses and fewer repeats.
 
     Returns:
-        One dict per metric: ``bench``, ``poses``, ``ms``, ``reference``, ``reference_ms``,
-        ``speedup`` (reference / ours), ``target`` and ``met``; or a single
+        One dict per metric: ``bench``, ``config``, ``env``, ``ours`` and ``reference``
+        timings, ``speedup`` (reference / ours, medians), ``target`` and ``met``; or a single
         ``{"bench": "metrics", "skipped": reason}`` when the KITTI 00 files or evo are
         absent (the numbers only mean something on those files, beside evo).
     """
@@ -98,14 +92,16 @@ def bench_metrics(quick: bool) -> list[dict[str, object]]:
             return [{"bench": "metrics", "skipped": reason}]
     try:
         from evo.core import metrics as evo_metrics
-        from evo.tools import file_interface
+        from evo.core.trajectory import PosePath3D
     except ImportError as err:
         return [{"bench": "metrics", "skipped": f"evo is not installed ({err}); pip install evo"}]
-    gt = read_kitti_poses(gt_path).poses
-    est = read_kitti_poses(est_path).poses
-    evo_gt = file_interface.read_kitti_poses_file(str(gt_path))
-    evo_est = file_interface.read_kitti_poses_file(str(est_path))
-    repeats = 3 if quick else 20
+    poses = QUICK_POSES if options.quick else None
+    gt = read_kitti_poses(gt_path).poses[:poses]
+    est = read_kitti_poses(est_path).poses[:poses]
+    # evo's own trajectory type of the same poses (its KITTI reader holds the same rows).
+    evo_gt = PosePath3D(poses_se3=list(gt))
+    evo_est = PosePath3D(poses_se3=list(est))
+    repeats = 3 if options.quick else 15
 
     def evo_ate() -> float:
         aligned = copy.deepcopy(evo_est)
@@ -131,7 +127,7 @@ def bench_metrics(quick: bool) -> list[dict[str, object]]:
             lambda: kitti_drift(gt, est),
             "devkit loops (Python transcription)",
             lambda: _devkit_loops(gt, est),
-            1 if quick else 3,
+            1 if options.quick else 3,
             f"< {DRIFT_TARGET_MS:g} ms",
             lambda ms, ref: ms < DRIFT_TARGET_MS,
         ),
@@ -154,32 +150,28 @@ def bench_metrics(quick: bool) -> list[dict[str, object]]:
             lambda ms, ref: ref >= RPE_TARGET_SPEEDUP * ms,
         ),
     ]
+    cpu = torch.device("cpu")
     results: list[dict[str, object]] = []
     for name, ours, reference, theirs, ref_repeats, target, met in rows:
-        ms = _best_ms(ours, repeats)
-        ref_ms = _best_ms(theirs, ref_repeats)
+        timing = time_work(ours, repeats, cpu)
+        # The references are slow (the devkit loops take seconds): no warm-up run for them.
+        ref_timing = time_work(theirs, ref_repeats, cpu, warmup=0)
+        ms, ref_ms = timing.median_ms, ref_timing.median_ms
         results.append(
             {
-                "bench": f"metrics.{name}",
-                "poses": int(gt.shape[0]),
-                "ms": round(ms, 3),
-                "reference": reference,
-                "reference_ms": round(ref_ms, 3),
-                "speedup": round(ref_ms / ms, 2),
+                "bench": f"metrics/{name}",
+                "config": {
+                    "data": f"KITTI 00 ground truth vs ORB-SLAM2 ({KITTI_GT}, {KITTI_EST})",
+                    "poses": int(gt.shape[0]),
+                    "reference": reference,
+                    "options": options.record(),
+                },
+                "env": environment(cpu),
+                "ours": timing.record(),
+                "reference_timing": ref_timing.record(),
+                "speedup": round(ref_ms / ms, 2) if ms > 0 else None,
                 "target": target,
                 "met": bool(met(ms, ref_ms)),
             }
         )
     return results
-
-
-def main() -> None:
-    """Print `bench_metrics` as JSON lines."""
-    parser = argparse.ArgumentParser(prog="python -m vo.bench.metrics", description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="fewer repeats")
-    for row in bench_metrics(parser.parse_args().quick):
-        print(json.dumps(row))
-
-
-if __name__ == "__main__":
-    main()

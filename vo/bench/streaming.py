@@ -1,106 +1,164 @@
-"""Streaming inference cost per frame early and late in a long stream, and peak memory.
+"""Streaming inference cost per frame early and late in a long stream, and its memory.
 
-``python -m vo.bench.streaming [--quick]`` prints one JSON object a line. A `StreamingVO` on
-the default small full model is fed a stream of random frames; the time of frames around
-frame 20 and around frame 2000 (means over a few frames each) must match within 5 %, and the
-peak memory (resident set on CPU, allocated on GPU) must stay flat: the state is bounded.
+A `vo.streaming.StreamingVO` on the default full model (``conf/train.yaml``; eval mode,
+windows of ``data.seq_len`` frames) is fed a stream of frames one at a time, with the state
+carried across windows (late probe at frame `LATE`) and with fresh windows (at `LATE_FRESH`:
+its state is rebuilt every window, so a shorter stream shows the same). Method:
+
+- Frames come from a pool of random images made before timing, so the timer sees only
+  `StreamingVO.push` (which returns the pose on the host, so it includes the device sync).
+- Each frame is timed on its own. ``at_20`` and ``at_<late>`` are the frames
+  ``[20, 20 + P)`` and ``[late, late + P)`` with ``P = 2 (T - 1)``: two whole windows, so
+  both probes see the same mix of window starts and ordinary frames. The medians are
+  compared (target: late within 5 % of early); the minimum and maximum show the spread.
+  The 20 frames before the first probe are the warm-up.
+- Memory: the bytes of every tensor in the stream's state (exact: the bound itself), and
+  the process's memory: on CPU the resident set at the end of each probe and the peak
+  resident set (``ru_maxrss``) reached by then; on CUDA the peak allocated bytes within
+  each probe (`torch.cuda.reset_peak_memory_stats` before it). Flat means the late values
+  do not exceed the early ones beyond allocator noise.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
+import dataclasses
+import os
 import resource
+import statistics
 import time
 from typing import Any
 
 import torch
+from torch import Tensor
 
-from vo.models.network import build_network
+from vo.bench.harness import (
+    RunOptions,
+    autocast,
+    compile_network,
+    compose_run,
+    environment,
+    prepare,
+    sync,
+)
+from vo.bench.model import QUICK_OVERRIDES
+from vo.models.network import NetworkState, build_network
 from vo.streaming import StreamingVO
 
-DEFAULT_MODEL: dict[str, Any] = {
-    "encoder": {"name": "flownets", "width": 0.25, "batch_norm": True, "pretrained": None},
-    "tracker": {
-        "name": "convlstm",
-        "hidden_channels": None,
-        "kernel_size": 3,
-        "head_channels": 128,
-    },
-    "memory": {
-        "name": "parallax",
-        "theta_rot": 0.005,
-        "theta_trans": 0.6,
-        "mode": "any",
-        "slots": 11,
-    },
-    "attention": {"name": "spatial_temporal"},
-    "refiner": {"fusion_channels": None, "kernel_size": 3, "head_channels": 128},
-}
+EARLY = 20
+"""The early probe starts at this frame (the frames before it are the warm-up)."""
+
+LATE = 2000
+"""The late probe of the stream that carries its state starts at this frame."""
+
+LATE_FRESH = 200
+"""The late probe of the fresh-windows stream (its state is rebuilt every window)."""
+
+LATE_QUICK = 60
+"""The late probe of both streams in quick mode."""
+
+POOL = 8
+"""Distinct random frames cycled through the stream."""
+
+TARGET = 0.05
+"""Late frames may take at most this much longer (relative) than early ones."""
 
 
-def _peak_mb(device: torch.device) -> float:
-    if device.type == "cuda":
-        return torch.cuda.max_memory_allocated(device) / 2**20
+def state_bytes(state: NetworkState | None) -> int:
+    """Bytes held by the tensors of a stream state (nested tuples and the memory included)."""
+    total = 0
+    values: list[Any] = [state]
+    while values:
+        value = values.pop()
+        if isinstance(value, Tensor):
+            total += value.numel() * value.element_size()
+        elif isinstance(value, tuple | list):
+            values.extend(value)
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            values.extend(getattr(value, f.name) for f in dataclasses.fields(value))
+    return total
+
+
+def _resident_mb() -> float:
+    with open("/proc/self/statm") as f:
+        pages = int(f.read().split()[1])
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def _peak_rss_mb() -> float:
+    # ru_maxrss is in kilobytes on Linux.
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def bench_streaming(
-    quick: bool, device: str = "cpu", height: int = 128, width: int = 384, window: int = 11
-) -> list[dict[str, Any]]:
-    """Milliseconds per frame at frame 20 and at frame 2000 (200 when quick), peak memory."""
-    dev = torch.device(device)
+def stream_record(options: RunOptions, carry_state: bool) -> dict[str, Any]:
+    """Feed one stream and measure both probes."""
+    device = options.torch_device
+    cfg = compose_run(QUICK_OVERRIDES if options.quick else [])
+    data = cfg["data"]
+    window, height, width = data["seq_len"], data["height"], data["width"]
     torch.manual_seed(0)
-    net = build_network(DEFAULT_MODEL).to(dev).eval()
-    stream = StreamingVO(net, window=window)
-    late = 200 if quick else 2000
-    probe = 5
-    times: dict[int, float] = {}
-    memory: dict[int, float] = {}
-    frame = torch.randn(3, height, width, device=dev)
+    net = prepare(build_network(cfg["model"]), options).eval()
+    compile_network(net, options)
+    stream = StreamingVO(net, window=window, carry_state=carry_state)
+    pool = torch.randn(POOL, 3, height, width, device=device)
+    late = LATE_QUICK if options.quick else LATE if carry_state else LATE_FRESH
+    probe = 2 * (window - 1)
+    probes = {"at_20": range(EARLY, EARLY + probe), f"at_{late}": range(late, late + probe)}
+    ms: dict[str, list[float]] = {name: [] for name in probes}
+    memory: dict[str, dict[str, float]] = {}
     for i in range(late + probe):
+        name = next((n for n, frames in probes.items() if i in frames), None)
+        if name is not None and i == probes[name].start and device.type == "cuda":
+            torch.cuda.reset_peak_memory_stats(device)
+        sync(device)
         start = time.perf_counter()
-        stream.push(frame + 0.01 * i)
-        if dev.type == "cuda":
-            torch.cuda.synchronize(dev)
-        times[i] = time.perf_counter() - start
-        if i in (20, late):
-            memory[i] = _peak_mb(dev)
-
-    def mean_ms(at: int) -> float:
-        return 1e3 * sum(times[at + k] for k in range(probe)) / probe
-
-    early_ms, late_ms = mean_ms(20), mean_ms(late)
-    return [
-        {
-            "bench": "streaming",
-            "config": {
-                "device": device,
-                "height": height,
-                "width": width,
-                "window": window,
-                "model": "full, flownets width 0.25",
-            },
-            "ms_per_frame_at_20": early_ms,
-            f"ms_per_frame_at_{late}": late_ms,
+        with autocast(options):
+            stream.push(pool[i % POOL])
+        sync(device)
+        if name is None:
+            continue
+        ms[name].append(1e3 * (time.perf_counter() - start))
+        if i == probes[name].stop - 1:
+            memory[name] = {"state_bytes": state_bytes(stream.state)}
+            if device.type == "cuda":
+                memory[name]["peak_allocated_mb"] = torch.cuda.max_memory_allocated(device) / 2**20
+            else:
+                memory[name]["resident_mb"] = round(_resident_mb(), 2)
+                memory[name]["peak_resident_mb"] = round(_peak_rss_mb(), 2)
+    early_name, late_name = probes
+    early_ms, late_ms = statistics.median(ms[early_name]), statistics.median(ms[late_name])
+    ratio = late_ms / early_ms
+    record: dict[str, Any] = {
+        "bench": f"streaming/{'carry_state' if carry_state else 'fresh_windows'}",
+        "config": {
+            "model": cfg["model"],
+            "image": [height, width],
+            "window": window,
+            "carry_state": carry_state,
+            "probe_frames": probe,
             "late_frame": late,
-            "late_over_early": late_ms / early_ms,
-            "peak_memory_mb_at_20": memory[20],
-            f"peak_memory_mb_at_{late}": memory[late],
-            "target": "late within 5% of early; peak memory flat",
+            "options": options.record(),
+        },
+        "env": environment(device),
+        "frames": late + probe,
+        "late_over_early": round(ratio, 4),
+        "target": f"late median within {TARGET:.0%} of early; memory flat",
+        "met": bool(ratio <= 1 + TARGET),
+    }
+    for name in probes:
+        values = ms[name]
+        record[f"ms_per_frame_{name}"] = {
+            "median_ms": round(statistics.median(values), 3),
+            "min_ms": round(min(values), 3),
+            "max_ms": round(max(values), 3),
+            "frames": len(values),
         }
-    ]
+        record[f"memory_{name}"] = memory[name]
+    record["state_bytes_flat"] = (
+        memory[early_name]["state_bytes"] == memory[late_name]["state_bytes"]
+    )
+    return record
 
 
-def main() -> None:
-    """Print the benchmark's JSON lines."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="frame 200 instead of 2000")
-    parser.add_argument("--device", default="cpu")
-    args = parser.parse_args()
-    for row in bench_streaming(args.quick, args.device):
-        print(json.dumps(row))
-
-
-if __name__ == "__main__":
-    main()
+def bench_streaming(options: RunOptions) -> list[dict[str, Any]]:
+    """One record per stream: state carried across windows, and fresh windows."""
+    return [stream_record(options, carry) for carry in (True, False)]

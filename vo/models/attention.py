@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from vo.registry import ATTENTIONS
@@ -66,6 +65,19 @@ def masked_softmax(scores: Tensor, mask: Tensor) -> Tensor:
     return weights / weights.sum(-1, keepdim=True).clamp_min(torch.finfo(weights.dtype).tiny)
 
 
+def _norms(x: Tensor) -> Tensor:
+    """Euclidean norms over the last dimension, floored at `COS_EPS` (zero maps score 0)."""
+    return torch.linalg.vector_norm(x, dim=-1).clamp_min(COS_EPS)
+
+
+def _total_norms(channel_norms: Tensor) -> Tensor:
+    """Norms of whole maps ``(..., C, h, w)`` from their per-channel norms ``(..., C)``.
+
+    The floor is applied to the squared norm: its gradient is finite where a map is zero.
+    """
+    return (channel_norms * channel_norms).sum(-1).clamp_min(COS_EPS**2).sqrt()
+
+
 def temporal_weights(guide: Tensor, slots: Tensor, mask: Tensor) -> Tensor:
     """``alpha_i = softmax_i cos(O, m_i)`` over the valid slots.
 
@@ -77,8 +89,10 @@ def temporal_weights(guide: Tensor, slots: Tensor, mask: Tensor) -> Tensor:
     Returns:
         ``(B, N)``.
     """
-    scores = F.cosine_similarity(guide.flatten(1)[:, None], slots.flatten(2), dim=-1, eps=COS_EPS)
-    return masked_softmax(scores, mask)
+    g, m = guide.flatten(1), slots.flatten(2)
+    # Dot products and norms directly: no guide copy broadcast over the N slots.
+    dots = torch.einsum("bk,bnk->bn", g, m)
+    return masked_softmax(dots / (_norms(g)[:, None] * _norms(m)), mask)
 
 
 def channel_weights(guide: Tensor, features: Tensor) -> Tensor:
@@ -92,10 +106,51 @@ def channel_weights(guide: Tensor, features: Tensor) -> Tensor:
         ``(B, C)`` or ``(B, N, C)``.
     """
     g = guide.flatten(2)
+    f = features.flatten(-2)
     if features.dim() == 5:
-        g = g[:, None]
-    scores = F.cosine_similarity(g, features.flatten(-2), dim=-1, eps=COS_EPS)
+        dots = (g[:, None] * f).sum(-1)
+        g_norms = _norms(g)[:, None]
+    else:
+        dots = (g * f).sum(-1)
+        g_norms = _norms(g)
+    return _channel_softmax(dots / (g_norms * _norms(f)))
+
+
+def _channel_softmax(scores: Tensor) -> Tensor:
     return scores.shape[-1] * torch.softmax(scores, -1)
+
+
+def spatial_temporal_weights(
+    guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
+) -> tuple[Tensor, Tensor, Tensor]:
+    """`temporal_weights`, `channel_weights` of the slots and of the observation, sharing work.
+
+    The per-channel dot products and norms of the slots give both the channel weights and,
+    summed over channels, the whole-map cosines of the temporal weights, so every slot is
+    read twice (dots, norms) instead of four times.
+
+    Args:
+        guide: ``(B, C, h, w)``.
+        slots: ``(B, N, C, h, w)``.
+        mask: ``(B, N)`` bool.
+        observation: ``(B, C, h, w)``.
+
+    Returns:
+        ``alpha (B, N)``, ``beta (B, N, C)`` and ``beta_obs (B, C)``.
+    """
+    g, m, x = guide.flatten(2), slots.flatten(3), observation.flatten(2)
+    # Products and sums rather than einsum: einsum makes these B * C tiny matrix products,
+    # which CPUs run (and differentiate) one at a time.
+    dots = (g[:, None] * m).sum(-1)
+    g_norms, m_norms = torch.linalg.vector_norm(g, dim=-1), torch.linalg.vector_norm(m, dim=-1)
+    alpha = masked_softmax(
+        dots.sum(-1) / (_total_norms(g_norms)[:, None] * _total_norms(m_norms)), mask
+    )
+    g_norms = g_norms.clamp_min(COS_EPS)
+    beta = _channel_softmax(dots / (g_norms[:, None] * m_norms.clamp_min(COS_EPS)))
+    obs_dots = (g * x).sum(-1)
+    beta_obs = _channel_softmax(obs_dots / (g_norms * _norms(x)))
+    return alpha, beta, beta_obs
 
 
 def _check(guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor, spatial: bool) -> None:
@@ -128,10 +183,9 @@ class SpatialTemporalAttention(nn.Module):
     ) -> AttentionResult:
         """Select memory and re-weight the observation (shapes in the module docstring)."""
         _check(guide, slots, mask, observation, spatial=True)
-        alpha = temporal_weights(guide, slots, mask)
-        beta = channel_weights(guide, slots)
-        beta_obs = channel_weights(guide, observation)
-        memory = torch.einsum("bn,bnc,bnchw->bchw", alpha, beta, slots)
+        alpha, beta, beta_obs = spatial_temporal_weights(guide, slots, mask, observation)
+        weights = alpha[..., None] * beta
+        memory = (weights[..., None, None] * slots).sum(1)
         return AttentionResult(
             memory, beta_obs[..., None, None] * observation, alpha, beta, beta_obs
         )

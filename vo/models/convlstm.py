@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
@@ -71,7 +72,64 @@ class ConvLSTMCell(nn.Module):
                 f"ConvLSTM input must be (B, {self.in_channels}, h, w), got {tuple(x.shape)}"
             )
         h, c = self.initial_state(x) if state is None else state
-        i, f, g, o = self.gates(torch.cat((x, h), 1)).chunk(4, 1)
-        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
-        h = torch.sigmoid(o) * torch.tanh(c)
-        return h, c
+        return _update(self.gates(torch.cat((x, h), 1)), c)
+
+    def sequence(self, x: Tensor, state: LSTMState | None = None) -> tuple[Tensor, LSTMState]:
+        """``K`` steps over a sequence, the same as ``K`` calls of `forward` (up to rounding).
+
+        The gate convolution over ``[x_t, h_{t-1}]`` is the sum of a convolution of ``x_t``
+        with the input half of the kernel and one of ``h_{t-1}`` with the hidden half. Only
+        the hidden half depends on the recurrence, so the input half runs once on all ``K``
+        inputs (one large convolution instead of ``K`` small ones, forward and backward) and
+        each step convolves ``h_{t-1}`` alone; without a state the first step has
+        ``h_0 = c_0 = 0`` and skips it.
+
+        Args:
+            x: ``(B, K, in_channels, h, w)``.
+            state: ``(h, c)`` before the first step, zeros when ``None``.
+
+        Returns:
+            ``(B, K, hidden_channels, h, w)`` hidden states ``h_1..h_K`` and ``(h_K, c_K)``.
+        """
+        if x.dim() != 5 or x.shape[1] < 1 or x.shape[2] != self.in_channels:
+            raise ValueError(
+                f"ConvLSTM sequence must be (B, K >= 1, {self.in_channels}, h, w), got "
+                f"{tuple(x.shape)}"
+            )
+        if x.shape[1] == 1:
+            # One step: the fused convolution, without copying the kernel halves.
+            h, c = self(x[:, 0], state)
+            return h[:, None], (h, c)
+        weight, padding = self.gates.weight, self.gates.padding
+        # The halves are strided slices; convolutions want them dense, once per call.
+        w_x = _dense(weight[:, : self.in_channels], weight)
+        w_h = _dense(weight[:, self.in_channels :], weight)
+        gates_x = F.conv2d(x.flatten(0, 1), w_x, self.gates.bias, padding=padding)
+        gates_x = gates_x.unflatten(0, x.shape[:2])
+        h_prev, c = (None, None) if state is None else state
+        hidden: list[Tensor] = []
+        for k in range(x.shape[1]):
+            gates = gates_x[:, k]
+            if h_prev is not None:
+                gates = gates + F.conv2d(h_prev, w_h, padding=padding)
+            h_prev, c = _update(gates, c)
+            hidden.append(h_prev)
+        return torch.stack(hidden, 1), (h_prev, c)  # type: ignore[return-value]
+
+
+def _update(gates: Tensor, c: Tensor | None) -> LSTMState:
+    """The LSTM equations on the gate pre-activations ``(B, 4C, h, w)``; ``c = None`` is zero."""
+    i, f, g, o = gates.chunk(4, 1)
+    new = torch.sigmoid(i) * torch.tanh(g)
+    c = new if c is None else torch.sigmoid(f) * c + new
+    return torch.sigmoid(o) * torch.tanh(c), c
+
+
+def _dense(t: Tensor, like: Tensor) -> Tensor:
+    """``t`` copied densely in the memory format of ``like`` (channels-last stays channels-last)."""
+    channels_last = like.is_contiguous(memory_format=torch.channels_last) and not (
+        like.is_contiguous()
+    )
+    return t.contiguous(
+        memory_format=torch.channels_last if channels_last else torch.contiguous_format
+    )

@@ -14,6 +14,12 @@ Per step ``t`` (frame pair ``(I_{t-1}, I_t)``) of a stream:
 With the ``none`` memory policy steps 3-5 do not exist (no parameters are built) and the
 absolute poses are the integrated relative poses.
 
+Order of work in a call over ``K`` steps: tracking does not depend on steps 3-5, so
+`BeyondTrackingNet.track` runs it for all ``K`` steps first (its input convolution and pose
+head batched over the steps), then `BeyondTrackingNet.refine` runs steps 3-5 step by step
+(each needs the previous refined output) with the pose head batched after the loop. The
+results are those of running the steps one by one (`step`), up to float rounding.
+
 Streaming: `NetworkState` holds everything a later call needs (both recurrent states, the
 buffer, the accumulated pose, the last guide and the last image), so ``forward`` over a
 window equals feeding the same frames in chunks or one at a time (in eval mode: BatchNorm
@@ -35,7 +41,7 @@ from torch import Tensor, nn
 from torch.profiler import record_function
 
 from vo.errors import ConfigError
-from vo.geometry import pose_to_vec, vec_to_pose
+from vo.geometry import integrate, pose_to_vec, vec_to_pose
 from vo.models.attention import AttentionResult
 from vo.models.convlstm import LSTMState
 from vo.models.memory import MemoryPolicy, MemoryState, empty_memory
@@ -104,6 +110,44 @@ class StepOutput:
     memory_mask: Tensor
     stored: Tensor
     attention: AttentionResult | None = None
+
+
+@dataclass
+class TrackOutput:
+    """Tracking results of ``K`` steps.
+
+    Attributes:
+        hidden: ``(B, K, C, h, w)`` tracker outputs ``O_t`` (what the memory stores).
+        rel: ``(B, K, 6)`` relative poses.
+        poses: ``(B, K, 4, 4)`` accumulated poses in the stream's first frame.
+        state: the tracker's ``(h, c)`` after the last step.
+    """
+
+    hidden: Tensor
+    rel: Tensor
+    poses: Tensor
+    state: LSTMState
+
+
+@dataclass
+class RefineOutput:
+    """Refining results of ``K`` steps and the refining branch's state after the last.
+
+    Attributes:
+        abs: ``(B, K, 6)`` refined poses in the stream's first frame.
+        memory_mask: ``(B, K, N)`` buffer validity after each step.
+        stored: ``(B, K)`` store decisions.
+        memory: the buffer after the last step.
+        state: the refining ConvLSTM's ``(h, c)``.
+        guide: ``(B, C, h, w)`` the last refined output ``O^A``.
+    """
+
+    abs: Tensor
+    memory_mask: Tensor
+    stored: Tensor
+    memory: MemoryState
+    state: LSTMState
+    guide: Tensor
 
 
 @dataclass
@@ -193,32 +237,131 @@ class BeyondTrackingNet(nn.Module):
             features = self.encoder(pairs.flatten(0, 1))
         return features.unflatten(0, images.shape[:2])
 
+    def track(self, features: Tensor, state: NetworkState) -> TrackOutput:
+        """Tracking over ``K`` steps: it does not depend on the refining branch, so it runs
+        first for all steps (one batched input convolution and pose head; see
+        `vo.models.tracker.ConvLSTMTracker.sequence`).
+
+        Args:
+            features: ``(B, K, C_x, h, w)`` encoder features ``X_1..X_K``.
+            state: the stream's state before the first of these steps.
+
+        Returns:
+            `TrackOutput`: ``O_t``, relative poses and accumulated poses of the ``K`` steps.
+        """
+        with record_function("vo.tracker"):
+            sequence = getattr(self.tracker, "sequence", None)
+            if sequence is not None:
+                hidden, rel, tracker_state = sequence(features, state.tracker)
+            else:
+                # A tracker plugin with only the per-step call of the contract.
+                tracker_state = state.tracker
+                outs, rels = [], []
+                for k in range(features.shape[1]):
+                    out, step_rel, tracker_state = self.tracker(features[:, k], tracker_state)
+                    outs.append(out)
+                    rels.append(step_rel)
+                hidden, rel = torch.stack(outs, 1), torch.stack(rels, 1)
+            poses = integrate(vec_to_pose(rel), state.pose)
+        return TrackOutput(hidden, rel, poses, tracker_state)
+
+    def refine(
+        self, features: Tensor, tracked: TrackOutput, state: NetworkState
+    ) -> tuple[RefineOutput, list[AttentionResult]]:
+        """Remembering, attention and refining over the ``K`` tracked steps.
+
+        Each step depends on the previous one's refined output (the attention's guide), so
+        the steps run in order; the observation projection and the pose head, which do not,
+        run once on all steps.
+
+        Args:
+            features: ``(B, K, C_x, h, w)`` encoder features.
+            tracked: `track`'s output for the same steps.
+            state: the stream's state before the first step.
+
+        Returns:
+            `RefineOutput` and the per-step attention results.
+        """
+        if self.refiner is None or self.attention is None:
+            raise ConfigError("refine needs a network with memory (this one tracks only)")
+        b, k = tracked.rel.shape[:2]
+        hidden = tracked.hidden
+        memory = (
+            state.memory if state.memory is not None else empty_memory(hidden[:, 0], self.slots)
+        )
+        guide = hidden[:, 0] if state.guide is None else state.guide
+        refiner_state = state.refiner
+        with record_function("vo.memory_attention"):
+            observations = self.refiner.observe(features.flatten(0, 1)).unflatten(0, (b, k))
+        attended: list[AttentionResult] = []
+        masks, stores, refined = [], [], []
+        for i in range(k):
+            with record_function("vo.memory_attention"):
+                memory, store = self.memory_policy.step(memory, hidden[:, i], tracked.poses[:, i])
+                result = self.attention(guide, memory.slots, memory.mask, observations[:, i])
+            with record_function("vo.refiner"):
+                refiner_state = self.refiner.recur(result.memory, result.observation, refiner_state)
+            guide = refiner_state[0]
+            attended.append(result)
+            masks.append(memory.mask)
+            stores.append(store)
+            refined.append(guide)
+        with record_function("vo.refiner"):
+            absolute = self.refiner.head(torch.stack(refined, 1).flatten(0, 1)).unflatten(0, (b, k))
+        out = RefineOutput(
+            absolute, torch.stack(masks, 1), torch.stack(stores, 1), memory, refiner_state, guide
+        )
+        return out, attended
+
+    def _run(
+        self, features: Tensor, state: NetworkState
+    ) -> tuple[NetworkOutput, list[AttentionResult]]:
+        """``K`` steps from encoder features ``(B, K, C_x, h, w)``; ``last_image`` unchanged."""
+        tracked = self.track(features, state)
+        new = NetworkState(
+            last_image=state.last_image, pose=tracked.poses[:, -1], tracker=tracked.state
+        )
+        b, k = tracked.rel.shape[:2]
+        if self.refiner is None or self.attention is None:
+            mask = tracked.rel.new_zeros((b, k, 0), dtype=torch.bool)
+            stored = tracked.rel.new_zeros((b, k), dtype=torch.bool)
+            output = NetworkOutput(
+                tracked.rel, pose_to_vec(tracked.poses), mask, stored, None, None, None, new
+            )
+            return output, []
+        refined, attended = self.refine(features, tracked, state)
+        new.memory, new.refiner, new.guide = refined.memory, refined.state, refined.guide
+
+        def stacked(values: list[Tensor | None]) -> Tensor | None:
+            return None if values[0] is None else torch.stack(values, 1)  # type: ignore[arg-type]
+
+        output = NetworkOutput(
+            rel=tracked.rel,
+            abs=refined.abs,
+            memory_mask=refined.memory_mask,
+            stored=refined.stored,
+            attention=stacked([a.temporal for a in attended]),
+            spatial=stacked([a.spatial for a in attended]),
+            spatial_obs=stacked([a.spatial_obs for a in attended]),
+            state=new,
+        )
+        return output, attended
+
     def step(self, features: Tensor, state: NetworkState) -> tuple[StepOutput, NetworkState]:
         """One step from the encoder features ``X_t (B, C_x, h, w)`` of the newest pair.
 
         The cost is constant per step: the buffer has a fixed size. ``state.last_image``
         is passed through unchanged (`step_frame` and `forward` update it).
         """
-        with record_function("vo.tracker"):
-            out, rel, tracker_state = self.tracker(features, state.tracker)
-            pose = state.pose @ vec_to_pose(rel)
-        new = NetworkState(last_image=state.last_image, pose=pose, tracker=tracker_state)
-        if self.refiner is None or self.attention is None:
-            mask = features.new_zeros((features.shape[0], 0), dtype=torch.bool)
-            stored = features.new_zeros(features.shape[0], dtype=torch.bool)
-            return StepOutput(rel, pose_to_vec(pose), mask, stored), new
-        with record_function("vo.memory_attention"):
-            memory = state.memory if state.memory is not None else empty_memory(out, self.slots)
-            memory, stored = self.memory_policy.step(memory, out, pose)
-            guide = out if state.guide is None else state.guide
-            observation = self.refiner.observe(features)
-            attended = self.attention(guide, memory.slots, memory.mask, observation)
-        with record_function("vo.refiner"):
-            refined, absolute, refiner_state = self.refiner(
-                attended.memory, attended.observation, state.refiner
-            )
-        new.memory, new.refiner, new.guide = memory, refiner_state, refined
-        return StepOutput(rel, absolute, memory.mask, stored, attended), new
+        output, attended = self._run(features[:, None], state)
+        step = StepOutput(
+            output.rel[:, 0],
+            output.abs[:, 0],
+            output.memory_mask[:, 0],
+            output.stored[:, 0],
+            attended[0] if attended else None,
+        )
+        return step, output.state
 
     def step_frame(self, image: Tensor, state: NetworkState) -> tuple[StepOutput, NetworkState]:
         """Feed one new frame ``(B, 3, H, W)``: pairs it with ``state.last_image``."""
@@ -253,30 +396,9 @@ class BeyondTrackingNet(nn.Module):
                 f"images {tuple(images.shape)} do not continue a stream of frames "
                 f"{tuple(state.last_image.shape)}"
             )
-        features = self.encode(images, state.last_image)
-        steps: list[StepOutput] = []
-        for k in range(features.shape[1]):
-            out, state = self.step(features[:, k], state)
-            steps.append(out)
-        state.last_image = images[:, -1]
-        return _stack(steps, state)
-
-
-def _stack(steps: list[StepOutput], state: NetworkState) -> NetworkOutput:
-    def stacked(values: list[Tensor | None]) -> Tensor | None:
-        return None if values[0] is None else torch.stack(values, 1)  # type: ignore[arg-type]
-
-    att = [s.attention for s in steps]
-    return NetworkOutput(
-        rel=torch.stack([s.rel for s in steps], 1),
-        abs=torch.stack([s.abs for s in steps], 1),
-        memory_mask=torch.stack([s.memory_mask for s in steps], 1),
-        stored=torch.stack([s.stored for s in steps], 1),
-        attention=stacked([a.temporal if a is not None else None for a in att]),
-        spatial=stacked([a.spatial if a is not None else None for a in att]),
-        spatial_obs=stacked([a.spatial_obs if a is not None else None for a in att]),
-        state=state,
-    )
+        output, _ = self._run(self.encode(images, state.last_image), state)
+        output.state.last_image = images[:, -1]
+        return output
 
 
 def _section(cfg: Mapping[str, Any], key: str) -> dict[str, Any]:

@@ -78,5 +78,19 @@ class Refiner(nn.Module):
             ``O^A_t (B, memory_channels, h, w)``, the absolute pose 6-vector ``(B, 6)`` of the
             current frame in the stream's first frame, and the new state.
         """
-        h, c = self.cell(self.fuse(torch.cat((memory, observation), 1)), state)
+        h, c = self.recur(memory, observation, state)
         return h, self.head(h), (h, c)
+
+    def recur(
+        self, memory: Tensor, observation: Tensor, state: LSTMState | None = None
+    ) -> LSTMState:
+        """The recurrent part of a step, without the pose head (the network runs the head once
+        on all steps of a call).
+
+        Args:
+            memory, observation, state: as in `forward`.
+
+        Returns:
+            ``(h, c)`` of ``U^A``; ``h`` is ``O^A_t``.
+        """
+        return self.cell(self.fuse(torch.cat((memory, observation), 1)), state)

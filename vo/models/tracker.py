@@ -49,6 +49,25 @@ class ConvLSTMTracker(nn.Module):
         h, c = self.cell(x, state)
         return h, self.head(h), (h, c)
 
+    def sequence(
+        self, x: Tensor, state: LSTMState | None = None
+    ) -> tuple[Tensor, Tensor, LSTMState]:
+        """``K`` tracking steps at once, the same as ``K`` calls of `forward` (up to rounding).
+
+        The recurrence runs with `ConvLSTMCell.sequence` and the pose head once on all
+        ``K`` outputs.
+
+        Args:
+            x: ``(B, K, in_channels, h, w)`` encoder features ``X_1..X_K``.
+            state: ``(h, c)`` before the first step, zeros when ``None``.
+
+        Returns:
+            ``O (B, K, out_channels, h, w)``, relative poses ``(B, K, 6)`` and the last state.
+        """
+        hidden, state = self.cell.sequence(x, state)
+        rel = self.head(hidden.flatten(0, 1)).unflatten(0, hidden.shape[:2])
+        return hidden, rel, state
+
 
 @TRACKERS.register("convlstm", "stateful ConvLSTM + SE(3) pose head giving relative poses (paper)")
 def convlstm(
