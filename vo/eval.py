@@ -56,6 +56,7 @@ from vo.errors import ConfigError
 from vo.files import atomic_write_text
 from vo.metrics import (
     ALIGNMENTS,
+    ErrorStats,
     KittiDrift,
     ate,
     concat_segments,
@@ -253,6 +254,17 @@ def score(gt: np.ndarray, est: np.ndarray, align: str) -> tuple[dict[str, Any], 
     numbers = {
         "frames": len(gt),
         "path_length_m": float(trajectory_distances(gt)[-1]),
+        **_summary(drift, absolute.stats, relative.trans, relative.rot),
+        "ate_scale": absolute.scale,
+    }
+    return numbers, drift
+
+
+def _summary(
+    drift: KittiDrift, absolute: ErrorStats, trans: ErrorStats, rot: ErrorStats
+) -> dict[str, Any]:
+    """The numbers `score` and `pooled_scores` report, JSON-ready."""
+    return {
         "t_rel": _finite(drift.t_rel),
         "r_rel": _finite(drift.r_rel),
         "segments": drift.segments,
@@ -260,11 +272,9 @@ def score(gt: np.ndarray, est: np.ndarray, align: str) -> tuple[dict[str, Any], 
         "ate_mean": absolute.mean,
         "ate_median": absolute.median,
         "ate_max": absolute.max,
-        "ate_scale": absolute.scale,
-        "rpe_trans_rmse": relative.trans.rmse,
-        "rpe_rot_rmse_deg": relative.rot.rmse,
+        "rpe_trans_rmse": trans.rmse,
+        "rpe_rot_rmse_deg": rot.rmse,
     }
-    return numbers, drift
 
 
 def pooled_scores(
@@ -280,15 +290,7 @@ def pooled_scores(
     numbers = {
         "sequences": len(trajectories),
         "frames": int(sum(len(g) for g, _ in trajectories)),
-        "t_rel": _finite(drift.t_rel),
-        "r_rel": _finite(drift.r_rel),
-        "segments": drift.segments,
-        "ate_rmse": absolute.rmse,
-        "ate_mean": absolute.mean,
-        "ate_median": absolute.median,
-        "ate_max": absolute.max,
-        "rpe_trans_rmse": trans.rmse,
-        "rpe_rot_rmse_deg": rot.rmse,
+        **_summary(drift, absolute, trans, rot),
     }
     return numbers, drift
 
