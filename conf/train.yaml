@@ -41,14 +41,17 @@ val:
 # baseline drift/ATE; the numbers are also written to <run dir>/results.json.
 report: true
 
-# The embedded default is small enough for 2 CPU cores: FlowNetS at a quarter of its
-# channels. The paper's full width is `model.encoder.width=1.0` (see kitti_paper).
-# Five-frame windows (paper: 11, see kitti_paper) keep a step near 0.4 s on 2 cores.
+# The embedded default is small enough for 2 CPU cores: FlowNetS at an eighth of its
+# channels (the paper's full width is `model.encoder.width=1.0`, see kitti_paper) and
+# five-frame windows (paper: 11). A step takes about 0.3 s on 2 cores, so 1500 steps
+# (trainer/default.yaml) train in about 7 minutes. The learning rate is higher than the
+# paper's 1e-4 and halves every 600 steps, so the short run both learns fast and settles
+# (at 1e-3 without decay the held-out drift swung by +-15 points between validations).
 data:
   seq_len: 5
 model:
   encoder:
-    width: 0.25
+    width: 0.125
 optim:
-  lr: 5.0e-4
-  step_size: 1500
+  lr: 1.0e-3
+  step_size: 600

@@ -1,7 +1,7 @@
 """Training-step cost of the Beyond Tracking network, whole and split into its parts.
 
 Cases (`model_cases`): the embedded default run (``conf/train.yaml`` as it stands: FlowNetS
-at width 0.25, 128x384 images, its ``data.seq_len``, batch 4) and the paper's setting
+at width 0.125, 128x384 images, its ``data.seq_len``, batch 4) and the paper's setting
 (``+experiment=kitti_paper``: width 1, 1280x384, 11 frames, batch 4), each for the full
 model and for tracking only (``variant=tracking``). On CPU the paper's case runs batch 1
 and one timed run of everything without separate warm-up (a batch-4 step takes minutes

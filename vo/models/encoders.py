@@ -65,7 +65,7 @@ class FlowNetSEncoder(nn.Module):
     """FlowNetS conv1..conv6: ``(N, 6, H, W)`` -> ``(N, 1024 * width, H/64, W/64)``.
 
     Args:
-        width: channel multiplier (1.0 is FlowNetS; 0.25 the small CPU default).
+        width: channel multiplier (1.0 is FlowNetS; 0.125 the small CPU default).
         batch_norm: BatchNorm after every conv (FlowNetPytorch ``flownets_bn``).
         pretrained: a FlowNetS checkpoint to load (see `vo.models.pretrained`); needs
             ``width == 1`` and the checkpoint's BatchNorm setting.

@@ -1,7 +1,7 @@
 # FlowNetS conv1..conv6 (paper 3.1): a frame pair stacked on channels (6) -> 1024*width
 # channels at 1/64 of the image size; LeakyReLU(0.1), MSRA init.
 name: flownets
-# Channel multiplier: 1.0 is FlowNetS (the paper); 0.25 is the small CPU default that
+# Channel multiplier: 1.0 is FlowNetS (the paper); 0.125 is the small CPU default that
 # conf/train.yaml sets. Pretrained weights need 1.0.
 width: 1.0
 # BatchNorm after every conv (FlowNetPytorch's flownets_bn); must match a pretrained
