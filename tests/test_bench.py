@@ -6,23 +6,20 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import subprocess
-import sys
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import pytest
 import torch
 
-from vo.bench.harness import SECTIONS, RunOptions, Timing, time_work
+from tests.commands import REPO, run_python
+from vo.bench.harness import SECTIONS, RunOptions, Timing, autocast, time_work
+from vo.bench.model import bench_model, build_case, model_cases
 from vo.bench.runner import parse_sections
 from vo.bench.streaming import state_bytes
 from vo.errors import ConfigError
 from vo.models.memory import MemoryState
 from vo.models.network import NetworkState
-
-REPO = Path(__file__).resolve().parents[1]
 
 ENV = {"torch", "device", "threads", "cpu_count", "load_1min"}
 TIMING = {"median_ms", "min_ms", "max_ms", "repeats", "warmup"}
@@ -56,14 +53,7 @@ SYNTHETIC = {"what", "layout", "size", "frames", "frames_per_s", "seconds"}
 @pytest.fixture(scope="module")
 def records() -> list[dict[str, Any]]:
     """Every record of one quick run of all sections (one thread: the cores are shared)."""
-    done = subprocess.run(
-        [sys.executable, str(REPO / "tools" / "bench.py"), "--quick", "--threads", "1"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-    )
+    done = run_python(["tools/bench.py", "--quick", "--threads", "1"])
     assert done.returncode == 0, done.stderr[-3000:]
     lines = done.stdout.splitlines()
     assert lines, done.stderr[-3000:]
@@ -248,3 +238,26 @@ def test_state_bytes_counts_every_tensor_of_a_stream_state() -> None:
     )
     assert state_bytes(state) == 4 * (60 + 36 + 72 + 16) + 8 * 16 + 4 + 8
     assert state_bytes(None) == 0
+
+
+@pytest.mark.slow
+def test_bf16_and_channels_last_also_run_on_the_cpu() -> None:
+    """The GPU options change the step (channels-last weights, bf16 forward), not only the
+    record, and the model section runs with them."""
+    options = RunOptions(bf16=True, channels_last=True, quick=True)
+    case = model_cases(options)[0]
+    net, _, inputs = build_case(case, options)
+    conv = next(m for m in net.modules() if isinstance(m, torch.nn.Conv2d))
+    assert conv.weight.is_contiguous(memory_format=torch.channels_last)
+    with autocast(options):
+        assert net(inputs.images).rel.dtype == torch.bfloat16
+    assert net(inputs.images).rel.dtype == torch.float32
+    records = list(bench_model(options))
+    assert [r["bench"] for r in records] == [
+        "model/default/full",
+        "model/default/tracking",
+        "model.targets/default",
+    ]
+    for record in records[:2]:
+        assert record["config"]["options"] == options.record()
+        _timing(record["step"])

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
 
+from tests.commands import run_python
 from vo.errors import ConfigError
 from vo.registry import ENCODERS, REGISTRIES, Registry
 
 
 def test_cli_lists_every_registry_and_plugin() -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "vo.plugins"], capture_output=True, text=True, check=True
-    ).stdout
+    proc = run_python(["-m", "vo.plugins"])
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
     for group, registry in REGISTRIES.items():
         assert f"{group} ({registry.kind}):" in out
         for plugin in registry:

@@ -30,7 +30,7 @@ import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from wandb.proto import wandb_internal_pb2
 
-from tests.framework.test_train import run_train
+from tests.commands import run_train
 from tests.tiny import compose_train
 from vo.callbacks import build_loggers
 from vo.config import to_plain

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tests.framework.test_train import run_train
+from tests.commands import run_train
 
 FAST = ["trainer.max_steps=2", "trainer.val_check_interval=4"]
 # Five sequences, three held out: two validation sequences on one rank, one on the other.

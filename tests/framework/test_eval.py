@@ -13,7 +13,6 @@ import hashlib
 import json
 import os
 import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +23,7 @@ import yaml
 from hydra import compose, initialize_config_module
 from omegaconf import DictConfig
 
-from tests.tiny import TINY
+from tests.commands import run_module, run_train, train_env
 from vo.errors import ConfigError
 from vo.eval import (
     data_overrides,
@@ -39,7 +38,6 @@ from vo.posefile import read_kitti_poses, read_trajectory
 evo_metrics = pytest.importorskip("evo.core.metrics")
 from evo.tools import file_interface  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[2]
 PNG = b"\x89PNG\r\n\x1a\n"
 TUM_SEQ = "rgbd_dataset_freiburg3_long_office_household"
 
@@ -52,42 +50,21 @@ class Trained:
     env: dict[str, str]
 
 
-def run(
-    module: str, args: list[str], env: dict[str, str], check: bool = True
-) -> subprocess.CompletedProcess[str]:
-    """``python -m <module> args`` in the repository, as a user runs it."""
-    proc = subprocess.run(
-        [sys.executable, "-m", module, *args],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    if check and proc.returncode != 0:
-        raise AssertionError(f"{module} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
-    return proc
-
-
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory: pytest.TempPathFactory) -> Trained:
     """A 4-step training run of the tiny config on synthetic data (64x96, seq_len 4)."""
     root = tmp_path_factory.mktemp("trained")
-    env = {
-        **os.environ,
-        "VO_OUTPUT_DIR": str(root / "outputs"),
-        "VO_CACHE_DIR": str(root / "cache"),
-        "WANDB_MODE": "offline",
-    }
     run_dir = root / "run"
-    run("vo.train", [*TINY, "report=false", f"hydra.run.dir={run_dir}"], env)
-    return Trained(run_dir / "checkpoints" / "last.ckpt", env)
+    run_train(["report=false", f"hydra.run.dir={run_dir}"], root / "outputs", root / "cache")
+    return Trained(
+        run_dir / "checkpoints" / "last.ckpt", train_env(root / "outputs", root / "cache")
+    )
 
 
 def evaluate(
     trained: Trained, run_dir: Path, *args: str, check: bool = True
 ) -> subprocess.CompletedProcess[str]:
-    return run(
+    return run_module(
         "vo.eval",
         [f"ckpt_path={trained.ckpt}", f"hydra.run.dir={run_dir}", "progress=false", *args],
         trained.env,
@@ -327,7 +304,9 @@ def test_a_checkpoint_with_a_pickled_object_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "evil.ckpt"
     torch.save({"state_dict": {}, "x": _Payload(marker)}, path)
     env = {**os.environ, "VO_OUTPUT_DIR": str(tmp_path / "out")}
-    proc = run("vo.eval", [f"ckpt_path={path}", f"hydra.run.dir={tmp_path / 'e'}"], env, False)
+    proc = run_module(
+        "vo.eval", [f"ckpt_path={path}", f"hydra.run.dir={tmp_path / 'e'}"], env, False
+    )
     assert proc.returncode != 0
     assert f"{path}: refused: the file holds a pickled Python object" in proc.stderr
     assert not marker.exists()

@@ -28,13 +28,12 @@ from jupyter_client.kernelspec import KernelSpecManager
 from jupyter_client.manager import KernelManager
 from nbclient import NotebookClient
 
-from tests.framework.test_train import run_train
+from tests.commands import REPO, run_python, run_train
 from tests.tiny import compose_train
 from vo.collect import find_runs, incomplete_jobs, label_runs, markdown, table_rows
 from vo.config import to_plain, validate
 from vo.errors import DataError
 
-REPO = Path(__file__).resolve().parents[2]
 NOTEBOOK = REPO / "notebooks" / "ablation_report.ipynb"
 # Two optimiser steps and no validation during fit (the interval exceeds them): the final
 # report validation alone writes results.json. Keeps each job to a few seconds.
@@ -93,13 +92,7 @@ def lengths(tmp_path_factory: pytest.TempPathFactory, cache: Path) -> Path:
 
 
 def collect_results(folder: Path) -> subprocess.CompletedProcess[str]:
-    proc = subprocess.run(
-        [sys.executable, "tools/collect_results.py", str(folder)],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    proc = run_python(["tools/collect_results.py", folder])
     assert proc.returncode == 0, proc.stderr
     return proc
 
@@ -194,13 +187,7 @@ def test_collect_several_folders_and_a_missing_job(
     (lengths / "7" / ".hydra" / "overrides.yaml").write_text("- data.seq_len=9\n")
     try:
         assert incomplete_jobs([lengths]) == [lengths / "7"]
-        proc = subprocess.run(
-            [sys.executable, "tools/collect_results.py", str(lengths), "--out", str(tmp_path)],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
+        proc = run_python(["tools/collect_results.py", lengths, "--out", tmp_path])
         assert proc.returncode == 0
         assert f"warning: {lengths / '7'} has no results.json" in proc.stderr
         assert (tmp_path / "results.csv").is_file()
@@ -313,13 +300,7 @@ def test_collect_errors_name_the_file(tmp_path: Path) -> None:
     with pytest.raises(DataError) as err:
         find_runs([tmp_path])
     assert str(err.value).startswith(f"{tmp_path / '0' / 'results.json'}:2: not valid JSON")
-    proc = subprocess.run(
-        [sys.executable, "tools/collect_results.py", str(tmp_path)],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    proc = run_python(["tools/collect_results.py", tmp_path])
     assert proc.returncode == 2 and "error:" in proc.stderr and "Traceback" not in proc.stderr
 
 

@@ -3,7 +3,6 @@ as an uninterrupted run; a non-finite loss stops the run (or is skipped) with a 
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -13,7 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.framework.test_train import REPO, losses, run_train
+from tests.commands import REPO, losses, run_train, train_env
 from tests.tiny import TINY
 
 STEPS = 16
@@ -51,11 +50,10 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
     run_train([f"hydra.run.dir={whole}", *RUN], tmp_path, cache)
 
     killed = tmp_path / "killed"
-    env = {**os.environ, "VO_OUTPUT_DIR": str(tmp_path), "VO_CACHE_DIR": str(cache)}
     proc = subprocess.Popen(
         [sys.executable, "-m", "vo.train", *TINY, f"hydra.run.dir={killed}", *RUN],
         cwd=REPO,
-        env=env,
+        env=train_env(tmp_path, cache),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

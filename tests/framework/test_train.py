@@ -2,47 +2,13 @@
 
 from __future__ import annotations
 
-import csv
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 import yaml
 
-from tests.tiny import TINY
-
-REPO = Path(__file__).resolve().parents[2]
-
-
-def run_train(
-    args: list[str], out: Path, cache: Path, check: bool = True, flags: tuple[str, ...] = ()
-) -> subprocess.CompletedProcess[str]:
-    """Run ``python -m vo.train`` in a subprocess with outputs and caches under tmp dirs."""
-    env = {
-        **os.environ,
-        "VO_OUTPUT_DIR": str(out),
-        "VO_CACHE_DIR": str(cache),
-        "WANDB_MODE": "offline",
-    }
-    proc = subprocess.run(
-        [sys.executable, "-m", "vo.train", *flags, *TINY, *args],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    if check and proc.returncode != 0:
-        raise AssertionError(f"vo.train failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
-    return proc
-
-
-def losses(run_dir: Path) -> list[float]:
-    with (run_dir / "csv" / "metrics.csv").open() as handle:
-        return [float(r["train/loss"]) for r in csv.DictReader(handle) if r.get("train/loss")]
+from tests.commands import losses, run_train
 
 
 @pytest.fixture(scope="module")

@@ -4,29 +4,20 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.commands import run_python
 from vo.metrics.__main__ import main
 from vo.metrics.ate import ate
 from vo.metrics.kitti import kitti_drift
 from vo.metrics.rpe import rpe
 
-REPO = Path(__file__).resolve().parents[2]
-
 
 def run_cli(*args: str | Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "vo.metrics", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=120,
-        check=False,
-    )
+    return run_python(["-m", "vo.metrics", *args])
 
 
 @pytest.mark.slow
