@@ -3,7 +3,7 @@
 Used by ``tools/collect_results.py`` and the notebook ``notebooks/ablation_report.ipynb``::
 
     python tools/collect_results.py outputs/train/multiruns/<time> [more run folders ...]
-        [--out DIR]
+        [--out DIR] [--mean-over seed]
 
 A run is a folder holding ``results.json`` (written by ``python -m vo.train``), its
 ``config.yaml`` and Hydra's ``.hydra/overrides.yaml``. Columns are the runs, named by the
@@ -18,6 +18,13 @@ order. The script writes, into ``--out`` (default: the first folder given):
 - ``error_vs_seq_len.png`` when the runs differ in ``data.seq_len`` (one line per setting
   of the other overrides), otherwise ``error_by_run.png``: the mean t_rel and ATE per run.
 
+With ``--mean-over KEY`` (e.g. ``seed``, repeatable), runs that differ only in the
+overrides of those keys become one column (`merge_runs`): each cell is the mean over the
+runs and their sample standard deviation (``40.80 ± 3.12``; the CSV gets a ``<label> sd``
+column), the header says how many runs, and the plot draws the deviations as error bars.
+Several multiruns of one suite with different seeds merge this way, e.g.
+``python tools/collect_results.py <suite seed 42> <suite seed 43> --mean-over seed``.
+
 A job folder of a multirun without ``results.json`` (a failed job, or ``report=false``) is
 named on stderr, never silently dropped.
 """
@@ -30,8 +37,9 @@ import io
 import json
 import math
 import re
+import statistics
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -65,6 +73,9 @@ class Run:
         results: ``results.json``: ``{sequence or "all": {metric: value or None}}``.
         config: the resolved run config (``config.yaml``), empty when absent.
         label: the column name, set by `label_runs`.
+        members: the runs a merged run averages (`merge_runs`); empty for a single run,
+            whose path, config and trajectories are its own (a merged run has its first
+            member's).
     """
 
     path: Path
@@ -72,6 +83,7 @@ class Run:
     results: dict[str, dict[str, float | None]]
     config: dict[str, Any] = field(default_factory=dict)
     label: str = ""
+    members: list[Run] = field(default_factory=list)
 
     @property
     def seq_len(self) -> int | None:
@@ -136,6 +148,53 @@ def find_runs(folders: list[Path]) -> list[Run]:
     return runs
 
 
+def override_key(override: str) -> str:
+    """The config key of a Hydra override: ``+seed=3`` -> ``seed``."""
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def _mean_of(values: list[float | None]) -> float | None:
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    if not finite:
+        return None
+    # Equal values (the baseline, the same data for every seed) stay exactly equal.
+    return finite[0] if all(v == finite[0] for v in finite) else statistics.fmean(finite)
+
+
+def merge_runs(runs: list[Run], keys: Sequence[str]) -> list[Run]:
+    """Merge the runs that differ only in the overrides of ``keys`` (e.g. ``seed``).
+
+    Runs group by their other overrides, in order of first appearance. A group of one run
+    stays that run. A larger group becomes one `Run` whose overrides are the group's
+    other overrides, whose results are, per sequence and metric, the mean over the
+    members that have a finite value, and whose ``members`` are the group's runs (their
+    spread: `table_spread`).
+
+    Raises:
+        DataError: ``keys`` is empty.
+    """
+    if not keys:
+        raise DataError(Path("--mean-over"), "expected at least one override key, e.g. seed")
+    groups: dict[tuple[str, ...], list[Run]] = {}
+    for run in runs:
+        kept = tuple(o for o in run.overrides if override_key(o) not in keys)
+        groups.setdefault(kept, []).append(run)
+    merged = []
+    for kept, members in groups.items():
+        if len(members) == 1:
+            merged.append(members[0])
+            continue
+        names = {s: {m for r in members for m in r.results.get(s, {})} for s in _sequences(members)}
+        names["all"] = {m for r in members for m in r.results.get("all", {})}
+        results = {
+            seq: {m: _mean_of([r.results.get(seq, {}).get(m) for r in members]) for m in sorted(ms)}
+            for seq, ms in names.items()
+        }
+        first = members[0]
+        merged.append(Run(first.path, list(kept), results, first.config, members=members))
+    return merged
+
+
 def label_runs(runs: list[Run]) -> None:
     """Name each run by the overrides that differ between the runs (its folder otherwise)."""
     common = set.intersection(*(set(r.overrides) for r in runs))
@@ -168,6 +227,21 @@ def table_rows(runs: list[Run], metric: str) -> list[tuple[str, list[float | Non
     return rows
 
 
+def table_spread(run: Run, metric: str) -> dict[str, float | None] | None:
+    """Sample standard deviations over a merged run's members, by `table_rows` row name.
+
+    ``None`` for a run that is not merged. A row with fewer than two finite values has
+    ``None``.
+    """
+    if not run.members:
+        return None
+    spread: dict[str, float | None] = {}
+    for name, values in table_rows(run.members, metric):
+        finite = [v for v in values if v is not None and math.isfinite(v)]
+        spread[name] = statistics.stdev(finite) if len(finite) > 1 else None
+    return spread
+
+
 def baseline_column(runs: list[Run], metric: str) -> list[float | None] | None:
     """The constant-velocity baseline's values, row by row as `table_rows`.
 
@@ -182,21 +256,34 @@ def baseline_column(runs: list[Run], metric: str) -> list[float | None] | None:
     return columns[0] if all(c == columns[0] for c in columns) else None
 
 
-def _fmt(value: float | None) -> str:
-    return "-" if value is None or not math.isfinite(value) else f"{value:.3f}"
+def _fmt(value: float | None, spread: float | None = None) -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{value:.3f}" if spread is None else f"{value:.3f} ± {spread:.3f}"
+
+
+def _header(run: Run) -> str:
+    return f"{run.label} ({len(run.members)} runs)" if run.members else run.label
 
 
 def markdown(runs: list[Run]) -> str:
-    """One Markdown table per metric; columns are the runs' labels (then the baseline)."""
+    """One Markdown table per metric; columns are the runs' labels (then the baseline).
+
+    A merged run's cells are ``mean ± sd`` and its header gives its number of runs.
+    """
     out = io.StringIO()
     for metric, title in METRICS.items():
         baseline = baseline_column(runs, metric)
-        labels = [r.label for r in runs] + ([BASELINE] if baseline else [])
+        spreads = [table_spread(r, metric) for r in runs]
+        labels = [_header(r) for r in runs] + ([BASELINE] if baseline else [])
         out.write(f"## {title}\n\n| sequence | " + " | ".join(labels) + " |\n")
         out.write("|---|" + "---|" * len(labels) + "\n")
         for i, (seq, values) in enumerate(table_rows(runs, metric)):
-            cells = values + ([baseline[i]] if baseline else [])
-            out.write(f"| {seq} | " + " | ".join(_fmt(v) for v in cells) + " |\n")
+            cells = [
+                _fmt(v, s.get(seq) if s else None) for v, s in zip(values, spreads, strict=True)
+            ]
+            cells += [_fmt(baseline[i])] if baseline else []
+            out.write(f"| {seq} | " + " | ".join(cells) + " |\n")
         out.write("\n")
     return out.getvalue()
 
@@ -204,19 +291,25 @@ def markdown(runs: list[Run]) -> str:
 def csv_text(runs: list[Run]) -> str:
     """The tables as CSV: ``metric, sequence, <one column per run>[, baseline]``.
 
-    Values are written in full precision; empty where a metric is undefined.
+    A merged run's column is followed by ``<label> sd`` (`table_spread`). Values are
+    written in full precision; empty where a metric is undefined.
     """
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     baselines = {m: baseline_column(runs, m) for m in METRICS}
     with_baseline = all(b is not None for b in baselines.values())
-    writer.writerow(
-        ["metric", "sequence", *(r.label for r in runs), *([BASELINE] if with_baseline else [])]
-    )
+    header = ["metric", "sequence"]
+    for run in runs:
+        header += [run.label, f"{run.label} sd"] if run.members else [run.label]
+    writer.writerow(header + ([BASELINE] if with_baseline else []))
     for metric in METRICS:
         baseline = baselines[metric]
+        spreads = [table_spread(r, metric) for r in runs]
         for i, (seq, values) in enumerate(table_rows(runs, metric)):
-            cells = values + ([baseline[i]] if with_baseline and baseline else [])
+            cells: list[float | None] = []
+            for value, spread in zip(values, spreads, strict=True):
+                cells += [value, spread.get(seq)] if spread is not None else [value]
+            cells += [baseline[i]] if with_baseline and baseline else []
             writer.writerow([metric, seq, *("" if v is None else v for v in cells)])
     return out.getvalue()
 
@@ -249,20 +342,30 @@ def plot(runs: list[Run]) -> Figure:
 
     Against sequence length when the runs differ in it (one line per setting of the other
     overrides, e.g. per variant of a variant x length grid); otherwise one bar per run.
+    Merged runs (`merge_runs`) get their standard deviations as error bars.
     """
     figure, axes = _figure(9.0, 3.5, columns=2)
     for ax, metric in zip(axes, ("t_rel", "ate"), strict=True):
         means = table_rows(runs, metric)[-2][1]
+        errors = [(table_spread(r, metric) or {}).get("mean") or 0.0 for r in runs]
         if by_seq_len(runs):
             for name, members in _curves(runs).items():
                 points = sorted(
-                    (runs[i].seq_len, means[i]) for i in members if means[i] is not None
+                    (runs[i].seq_len, means[i], errors[i]) for i in members if means[i] is not None
                 )
-                ax.plot([p[0] for p in points], [p[1] for p in points], marker="o", label=name)
+                ax.errorbar(
+                    [p[0] for p in points],
+                    [p[1] for p in points],
+                    yerr=[p[2] for p in points],
+                    marker="o",
+                    capsize=3,
+                    label=name,
+                )
             ax.set_xlabel("sequence length (frames)")
             ax.legend(fontsize=7)
         else:
-            ax.bar(range(len(runs)), [m if m is not None else math.nan for m in means])
+            values = [m if m is not None else math.nan for m in means]
+            ax.bar(range(len(runs)), values, yerr=errors, capsize=3)
             ax.set_xticks(range(len(runs)), [r.label for r in runs], rotation=30, ha="right")
             ax.tick_params(axis="x", labelsize=7)
         ax.set_ylabel(f"mean {METRICS[metric]}")
@@ -318,9 +421,15 @@ def png_bytes(figure: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def collect(folders: list[Path], out: Path) -> list[Run]:
-    """Read the runs below ``folders`` and write the tables and the plot into ``out``."""
+def collect(folders: list[Path], out: Path, mean_over: Sequence[str] = ()) -> list[Run]:
+    """Read the runs below ``folders`` and write the tables and the plot into ``out``.
+
+    With ``mean_over`` keys, runs differing only in those overrides are merged first
+    (`merge_runs`).
+    """
     runs = find_runs(folders)
+    if mean_over:
+        runs = merge_runs(runs, mean_over)
     label_runs(runs)
     atomic_write_text(out / "results.md", markdown(runs), overwrite=True)
     atomic_write_text(out / "results.csv", csv_text(runs), overwrite=True)
@@ -333,10 +442,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", type=Path, help="multirun or run folders")
     parser.add_argument("--out", type=Path, default=None, help="output folder")
+    parser.add_argument(
+        "--mean-over",
+        action="append",
+        default=[],
+        metavar="KEY",
+        help="average runs that differ only in this override (e.g. seed); repeatable",
+    )
     args = parser.parse_args(argv)
     out = args.out or args.folders[0]
     try:
-        runs = collect(args.folders, out)
+        runs = collect(args.folders, out, args.mean_over)
     except VOError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -346,8 +462,9 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
     print(markdown(runs))
+    count = sum(len(r.members) or 1 for r in runs)
     print(
         f"Wrote {out / 'results.md'}, {out / 'results.csv'} and {out / plot_name(runs)} "
-        f"({len(runs)} runs)"
+        f"({count} runs in {len(runs)} columns)"
     )
     return 0

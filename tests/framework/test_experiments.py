@@ -30,7 +30,15 @@ from nbclient import NotebookClient
 
 from tests.commands import REPO, run_python, run_train
 from tests.tiny import compose_train
-from vo.collect import find_runs, incomplete_jobs, label_runs, markdown, table_rows
+from vo.collect import (
+    find_runs,
+    incomplete_jobs,
+    label_runs,
+    markdown,
+    merge_runs,
+    table_rows,
+    table_spread,
+)
 from vo.config import to_plain, validate
 from vo.errors import DataError
 
@@ -148,7 +156,7 @@ def test_ablation_suite_runs_the_four_variants_and_collects(suite: Path) -> None
             assert config["model"]["attention"]["name"] == attention
         labels[job] = f"variant={variant}"
     proc = collect_results(suite)
-    assert "(4 runs)" in proc.stdout
+    assert "(4 runs in 4 columns)" in proc.stdout
     assert not proc.stderr.strip()
     check_every_run_in_tables(suite, labels)
     # The suite's runs share their sequence length: one bar per run.
@@ -316,3 +324,51 @@ def test_runs_in_job_order_and_labelled_by_their_differences(tmp_path: Path) -> 
     assert [r.label for r in runs] == [f"seed={j}" for j in range(11)]
     rows = dict(table_rows(runs, "ate"))
     assert rows["mean"] == [float(j) for j in range(11)]
+
+
+def _write_run(folder: Path, overrides: list[str], results: dict) -> None:
+    (folder / ".hydra").mkdir(parents=True)
+    (folder / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
+    (folder / "results.json").write_text(json.dumps(results))
+
+
+def test_mean_over_seed_merges_the_seeds_of_each_variant(tmp_path: Path) -> None:
+    # Two suites: the first without a seed override (the config's seed), the second with
+    # seed=43, as `-m +experiment=ablation_suite` then `... seed=43` write them.
+    t_rel = {("full", None): (10.0, 20.0), ("full", 43): (14.0, 26.0), ("spat", None): (30.0, 50.0)}
+    for job, ((variant, seed), (a, b)) in enumerate(t_rel.items()):
+        overrides = [f"variant={variant}", "+experiment=ablation_suite"]
+        overrides += [f"seed={seed}"] if seed else []
+        results = {
+            "06": {"t_rel": a, "baseline_t_rel": 70.0},
+            "07": {"t_rel": b, "baseline_t_rel": 72.0},
+            "all": {"t_rel": (a + b) / 2, "baseline_t_rel": 71.0},
+        }
+        _write_run(tmp_path / f"suite{seed}" / str(job), overrides, results)
+    runs = merge_runs(find_runs([tmp_path]), ["seed"])
+    label_runs(runs)
+    assert [r.label for r in runs] == ["variant=full", "variant=spat"]
+    full, spat = runs
+    assert len(full.members) == 2 and not spat.members
+    # By hand: 06 mean 12, sd |14 - 10| / sqrt(2); the per-run sequence means are 15 and 20.
+    rows = dict(table_rows(runs, "t_rel"))
+    assert rows["06"] == [12.0, 30.0] and rows["07"] == [23.0, 50.0]
+    assert rows["mean"] == [17.5, 40.0] and rows["all (pooled)"] == [17.5, 40.0]
+    spread = table_spread(full, "t_rel")
+    sd = 1 / math.sqrt(2)
+    assert spread == pytest.approx(
+        {"06": 4 * sd, "07": 6 * sd, "mean": 5 * sd, "all (pooled)": 5 * sd}
+    )
+    assert table_spread(spat, "t_rel") is None
+    assert full.results["06"]["baseline_t_rel"] == 70.0  # equal values stay exact
+    table = markdown(runs)
+    assert "| sequence | variant=full (2 runs) | variant=spat | constant velocity |" in table
+    assert f"| 06 | 12.000 ± {4 / math.sqrt(2):.3f} | 30.000 | 70.000 |" in table
+    proc = run_python(["tools/collect_results.py", tmp_path, "--mean-over", "seed"])
+    assert proc.returncode == 0, proc.stderr
+    assert "(3 runs in 2 columns)" in proc.stdout
+    cells = read_table(tmp_path / "results.csv")[("t_rel", "06")]
+    assert float(cells["variant=full"]) == 12.0
+    assert float(cells["variant=full sd"]) == pytest.approx(4 / math.sqrt(2))
+    assert float(cells["variant=spat"]) == 30.0
+    assert (tmp_path / "error_by_run.png").is_file()
