@@ -1,11 +1,13 @@
-"""Shared fixtures: the real data snippets in ``../shared/data`` and tiny configs."""
+"""Shared fixtures: the real data snippets in ``../shared/data``, and one torch thread."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import torch
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("VO_SHARED_DATA", REPO.parent / "shared" / "data"))
@@ -37,3 +39,13 @@ def tum_mini() -> Path:
 def trajectories() -> Path:
     """``trajectories`` folder with ``kitti/`` (KITTI 00 gt and ORB) and ``tum/`` (fr1/xyz)."""
     return _shared("trajectories")
+
+
+@pytest.fixture
+def one_thread() -> Iterator[None]:
+    """One intra-op torch thread for the test: tests of tiny tensors run in several pytest
+    processes at once (pytest -n), where more threads oversubscribe the cores for nothing."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

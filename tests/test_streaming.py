@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
 import torch
@@ -26,17 +24,11 @@ TINY = [
 T = 4
 """Frames per window."""
 
+pytestmark = pytest.mark.usefixtures("one_thread")
+
 ATOL = 1e-6
 """float32 round-off of pose entries of order 1 (batched vs single-pair convolutions; the
 untrained network moves millimetres, and the round-off seen is about 1e-9)."""
-
-
-@pytest.fixture(autouse=True)
-def _one_thread() -> Iterator[None]:
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def tiny_net(memory: str = "parallax", seed: int = 0) -> BeyondTrackingNet:

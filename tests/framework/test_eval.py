@@ -72,6 +72,17 @@ def evaluate(
     )
 
 
+def on_kitti_mini(root: Path, sequences: str) -> list[str]:
+    """Overrides evaluating the grey camera of the KITTI snippet's ``sequences`` ("07,01")."""
+    return [
+        "data=kitti",
+        f"data.root={root}",
+        "data.camera=image_0",
+        f"data.test_sequences=[{sequences}]",
+        "data.num_workers=0",
+    ]
+
+
 def metrics_of(run_dir: Path) -> dict:
     return json.loads((run_dir / "metrics.json").read_text())
 
@@ -196,15 +207,7 @@ def test_kitti_mini_keeps_the_checkpoints_window_and_image_size(
     trained: Trained, tmp_path: Path, kitti_mini: Path
 ) -> None:
     out = tmp_path / "kitti"
-    evaluate(
-        trained,
-        out,
-        "data=kitti",
-        f"data.root={kitti_mini}",
-        "data.camera=image_0",
-        "data.test_sequences=[07,01]",
-        "data.num_workers=0",
-    )
+    evaluate(trained, out, *on_kitti_mini(kitti_mini, "07,01"))
     data = config_of(out)["data"]
     assert data["name"] == "kitti" and data["root"] == str(kitti_mini)
     assert (data["seq_len"], data["height"], data["width"]) == (4, 64, 96)
@@ -240,11 +243,7 @@ def test_kitti_mini_command_line_values_override_the_checkpoints(
     evaluate(
         trained,
         out,
-        "data=kitti",
-        f"data.root={kitti_mini}",
-        "data.camera=image_0",
-        "data.test_sequences=[01]",
-        "data.num_workers=0",
+        *on_kitti_mini(kitti_mini, "01"),
         "data.seq_len=5",
         "data.height=32",
         "data.width=64",
