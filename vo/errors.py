@@ -16,17 +16,30 @@ class DataError(VOError, ValueError):
     offending value and what was expected, so a user can fix the file without a debugger.
     """
 
-    def __init__(self, path: str | Path, message: str, line: int | None = None) -> None:
+    def __init__(
+        self, path: str | Path, message: str | None = None, line: int | None = None
+    ) -> None:
+        if message is None:
+            # Rebuilt from its text alone: torch's DataLoader re-raises an exception of a
+            # worker as ``type(text)``, the text holding the worker's traceback, which ends
+            # with the original message (file and all). Without this form it would arrive
+            # as a bare RuntimeError.
+            self.path: Path | None = None
+            self.line = None
+            self.message = str(path)
+            super().__init__(self.message)
+            return
         self.path = Path(path)
         self.line = line
         self.message = message
         where = f"{self.path}:{line}" if line is not None else f"{self.path}"
         super().__init__(f"{where}: {message}")
 
-    def __reduce__(self) -> tuple[type[DataError], tuple[Path, str, int | None]]:
-        # DataLoader workers pickle exceptions back to the main process; without this the
-        # three-argument constructor cannot be rebuilt and the error arrives as a bare
-        # RuntimeError.
+    def __reduce__(self) -> tuple[type[DataError], tuple[Path | str, str | None, int | None]]:
+        # Process pools (the synthetic generator's) pickle exceptions back to the parent;
+        # the default pickling would call the constructor with the formatted text only.
+        if self.path is None:
+            return (DataError, (self.message, None, None))
         return (DataError, (self.path, self.message, self.line))
 
 

@@ -230,3 +230,32 @@ def test_sequence_sampler_ranks(monkeypatch: pytest.MonkeyPatch) -> None:
     assert list(sampler) == [5, 6, 7, 8, 9] and len(sampler) == 5
     monkeypatch.setattr(dist, "get_rank", lambda: 0)
     assert list(sampler) == [0, 1, 2, 3, 4]
+
+
+def test_a_bad_frame_in_a_worker_arrives_as_the_data_error(tmp_path: Path) -> None:
+    # The error crosses the process boundary (DataLoader workers pickle it); it must arrive
+    # as the DataError naming the file, not as a bare RuntimeError.
+    for i in range(3):
+        write_kitti(tmp_path / "kitti", f"{i:02d}", frames=6, camera="image_2", seed=i)
+    broken = tmp_path / "kitti" / "sequences" / "02" / "image_2" / "000001.png"
+    broken.write_bytes(b"not a png")
+    cfg = data_cfg(
+        "kitti",
+        tmp_path / "cache",
+        root=str(tmp_path / "kitti"),
+        train_sequences=["00", "01"],
+        val_sequences=["02"],
+        test_sequences=["02"],
+        height=16,
+        width=24,
+        seq_len=3,
+        batch_size=2,
+        num_workers=1,
+        persistent_workers=False,
+    )
+    dm = VODataModule(cfg)
+    dm.setup("validate")
+    with pytest.raises(DataError) as err:
+        next(iter(dm.val_dataloader()))
+    assert "in DataLoader worker process 0" in str(err.value)
+    assert f"{broken}: cannot decode image" in str(err.value)
