@@ -74,6 +74,17 @@ def _has(record: dict[str, Any], fields: set[str]) -> None:
     assert not missing, f"{record['bench']} lacks {sorted(missing)}"
 
 
+def _section(
+    records: list[dict[str, Any]], prefix: str, names: list[str], fields: set[str]
+) -> list[dict[str, Any]]:
+    """The records of ``prefix``: exactly ``names`` in this order, each with ``fields``."""
+    found = _by_prefix(records, prefix)
+    assert [r["bench"] for r in found] == names
+    for record in found:
+        _has(record, fields)
+    return found
+
+
 def _timing(value: dict[str, Any]) -> None:
     assert set(value) == TIMING
     assert value["min_ms"] <= value["median_ms"] <= value["max_ms"]
@@ -94,10 +105,8 @@ def test_every_section_reports_with_its_config_and_machine(records: list[dict]) 
 
 @pytest.mark.slow
 def test_model_records_have_the_step_the_stages_and_flops(records: list[dict]) -> None:
-    models = _by_prefix(records, "model")
-    assert [r["bench"] for r in models] == ["model/default/full", "model/default/tracking"]
+    models = _section(records, "model", ["model/default/full", "model/default/tracking"], MODEL)
     for record in models:
-        _has(record, MODEL)
         config = record["config"]
         assert (config["image"], config["seq_len"], config["batch"]) == ([64, 128], 3, 2)
         _timing(record["step"])
@@ -123,25 +132,20 @@ def test_model_records_have_the_step_the_stages_and_flops(records: list[dict]) -
 
 @pytest.mark.slow
 def test_data_records_compare_the_loaders_with_the_model(records: list[dict]) -> None:
-    loaders = _by_prefix(records, "data.loader")
-    assert [r["bench"] for r in loaders] == ["data.loader/decoding", "data.loader/cached"]
+    loaders = _section(
+        records, "data.loader", ["data.loader/decoding", "data.loader/cached"], LOADER
+    )
     for record in loaders:
-        _has(record, LOADER)
         _timing(record["batch_ms"])
         assert record["config"]["num_workers"] == 2  # as conf/data/synthetic.yaml sets
-    frames = _by_prefix(records, "data.frames")
-    if "skipped" not in frames[0]:
-        assert [r["bench"] for r in frames] == [
-            "data.frames/quick/decoding",
-            "data.frames/quick/cached",
-        ]
-        for record in frames:
-            _has(record, FRAMES)
-    ratios = _by_prefix(records, "data.vs_model")
-    assert [r["bench"] for r in ratios] == ["data.vs_model/decoding", "data.vs_model/cached"]
+    if "skipped" not in _by_prefix(records, "data.frames")[0]:
+        frames = ["data.frames/quick/decoding", "data.frames/quick/cached"]
+        _section(records, "data.frames", frames, FRAMES)
+    ratios = _section(
+        records, "data.vs_model", ["data.vs_model/decoding", "data.vs_model/cached"], VS_MODEL
+    )
     model = {r["bench"]: r for r in _by_prefix(records, "model")}
     for record, loader in zip(ratios, loaders, strict=True):
-        _has(record, VS_MODEL)
         assert record["model_from"] == "model section"
         full = model["model/default/full"]["train_windows_per_s"]
         assert record["ratio_vs_full"] == pytest.approx(loader["windows_per_s"] / full, rel=1e-2)
@@ -149,10 +153,8 @@ def test_data_records_compare_the_loaders_with_the_model(records: list[dict]) ->
 
 @pytest.mark.slow
 def test_streaming_records_and_a_state_of_constant_size(records: list[dict]) -> None:
-    streams = _by_prefix(records, "streaming")
-    assert [r["bench"] for r in streams] == ["streaming/carry_state", "streaming/fresh_windows"]
-    for record in streams:
-        _has(record, STREAM)
+    names = ["streaming/carry_state", "streaming/fresh_windows"]
+    for record in _section(records, "streaming", names, STREAM):
         assert record["config"]["late_frame"] == 60
         early, late = record["memory_at_20"], record["memory_at_60"]
         assert {"state_bytes", "resident_mb", "peak_resident_mb"} == set(early) == set(late)
@@ -162,12 +164,9 @@ def test_streaming_records_and_a_state_of_constant_size(records: list[dict]) -> 
 
 @pytest.mark.slow
 def test_metric_and_synthetic_records(records: list[dict]) -> None:
-    metrics = _by_prefix(records, "metrics")
-    if "skipped" not in metrics[0]:
-        names = [r["bench"] for r in metrics]
-        assert names == ["metrics/kitti_drift", "metrics/ate_sim3", "metrics/rpe_1_frame"]
-        for record in metrics:
-            _has(record, METRIC)
+    if "skipped" not in _by_prefix(records, "metrics")[0]:
+        names = ["metrics/kitti_drift", "metrics/ate_sim3", "metrics/rpe_1_frame"]
+        for record in _section(records, "metrics", names, METRIC):
             assert record["config"]["poses"] == 1200
     synthetic = _by_prefix(records, "synthetic")
     assert len(synthetic) == 6
