@@ -85,6 +85,17 @@ def _section(
     return found
 
 
+def _skipped(records: list[dict[str, Any]], prefix: str) -> bool:
+    """Whether the section skipped itself (real data absent); its one record must then say
+    what to set or install."""
+    first = _by_prefix(records, prefix)[0]
+    if "skipped" not in first:
+        return False
+    assert len(_by_prefix(records, prefix)) == 1
+    assert "set VO_SHARED_DATA" in first["skipped"] or "pip install" in first["skipped"]
+    return True
+
+
 def _timing(value: dict[str, Any]) -> None:
     assert set(value) == TIMING
     assert value["min_ms"] <= value["median_ms"] <= value["max_ms"]
@@ -138,7 +149,7 @@ def test_data_records_compare_the_loaders_with_the_model(records: list[dict]) ->
     for record in loaders:
         _timing(record["batch_ms"])
         assert record["config"]["num_workers"] == 2  # as conf/data/synthetic.yaml sets
-    if "skipped" not in _by_prefix(records, "data.frames")[0]:
+    if not _skipped(records, "data.frames"):
         frames = ["data.frames/quick/decoding", "data.frames/quick/cached"]
         _section(records, "data.frames", frames, FRAMES)
     ratios = _section(
@@ -164,7 +175,7 @@ def test_streaming_records_and_a_state_of_constant_size(records: list[dict]) -> 
 
 @pytest.mark.slow
 def test_metric_and_synthetic_records(records: list[dict]) -> None:
-    if "skipped" not in _by_prefix(records, "metrics")[0]:
+    if not _skipped(records, "metrics"):
         names = ["metrics/kitti_drift", "metrics/ate_sim3", "metrics/rpe_1_frame"]
         for record in _section(records, "metrics", names, METRIC):
             assert record["config"]["poses"] == 1200

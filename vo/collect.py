@@ -153,14 +153,6 @@ def override_key(override: str) -> str:
     return override.split("=", 1)[0].lstrip("+~")
 
 
-def _mean_of(values: list[float | None]) -> float | None:
-    finite = [v for v in values if v is not None and math.isfinite(v)]
-    if not finite:
-        return None
-    # Equal values (the baseline, the same data for every seed) stay exactly equal.
-    return finite[0] if all(v == finite[0] for v in finite) else statistics.fmean(finite)
-
-
 def merge_runs(runs: list[Run], keys: Sequence[str]) -> list[Run]:
     """Merge the runs that differ only in the overrides of ``keys`` (e.g. ``seed``).
 
@@ -170,11 +162,11 @@ def merge_runs(runs: list[Run], keys: Sequence[str]) -> list[Run]:
     members that have a finite value, and whose ``members`` are the group's runs (their
     spread: `table_spread`).
 
-    Raises:
-        DataError: ``keys`` is empty.
+    Without ``keys`` the runs are returned as they are (runs with equal overrides from
+    different folders stay apart).
     """
     if not keys:
-        raise DataError(Path("--mean-over"), "expected at least one override key, e.g. seed")
+        return runs
     groups: dict[tuple[str, ...], list[Run]] = {}
     for run in runs:
         kept = tuple(o for o in run.overrides if override_key(o) not in keys)
@@ -184,10 +176,10 @@ def merge_runs(runs: list[Run], keys: Sequence[str]) -> list[Run]:
         if len(members) == 1:
             merged.append(members[0])
             continue
-        names = {s: {m for r in members for m in r.results.get(s, {})} for s in _sequences(members)}
-        names["all"] = {m for r in members for m in r.results.get("all", {})}
+        rows = [*_sequences(members), "all"]
+        names = {s: {m for r in members for m in r.results.get(s, {})} for s in rows}
         results = {
-            seq: {m: _mean_of([r.results.get(seq, {}).get(m) for r in members]) for m in sorted(ms)}
+            seq: {m: _mean([r.results.get(seq, {}).get(m) for r in members]) for m in sorted(ms)}
             for seq, ms in names.items()
         }
         first = members[0]
@@ -207,9 +199,13 @@ def label_runs(runs: list[Run]) -> None:
             run.label = f"{run.label} ({run.path.name})"
 
 
+def _finite(values: list[float | None]) -> list[float]:
+    return [v for v in values if v is not None and math.isfinite(v)]
+
+
 def _mean(values: list[float | None]) -> float | None:
-    finite = [v for v in values if v is not None and math.isfinite(v)]
-    return sum(finite) / len(finite) if finite else None
+    finite = _finite(values)
+    return statistics.fmean(finite) if finite else None
 
 
 def _sequences(runs: list[Run]) -> list[str]:
@@ -237,7 +233,7 @@ def table_spread(run: Run, metric: str) -> dict[str, float | None] | None:
         return None
     spread: dict[str, float | None] = {}
     for name, values in table_rows(run.members, metric):
-        finite = [v for v in values if v is not None and math.isfinite(v)]
+        finite = _finite(values)
         spread[name] = statistics.stdev(finite) if len(finite) > 1 else None
     return spread
 
@@ -245,7 +241,9 @@ def table_spread(run: Run, metric: str) -> dict[str, float | None] | None:
 def baseline_column(runs: list[Run], metric: str) -> list[float | None] | None:
     """The constant-velocity baseline's values, row by row as `table_rows`.
 
-    ``None`` when the runs disagree on it (they were validated on different data).
+    ``None`` when the runs disagree on it (they were validated on different data); a
+    merged run's mean of equal values may differ from them in the last bits, so the
+    comparison allows round-off.
     """
     columns = []
     for run in runs:
@@ -253,7 +251,14 @@ def baseline_column(runs: list[Run], metric: str) -> list[float | None] | None:
         column.append(_mean(column))
         column.append(run.results.get("all", {}).get(f"baseline_{metric}"))
         columns.append(column)
-    return columns[0] if all(c == columns[0] for c in columns) else None
+    return columns[0] if all(map(_same_column, columns, [columns[0]] * len(columns))) else None
+
+
+def _same_column(a: list[float | None], b: list[float | None]) -> bool:
+    return all(
+        x is y or (x is not None and y is not None and math.isclose(x, y, rel_tol=1e-12))
+        for x, y in zip(a, b, strict=True)
+    )
 
 
 def _fmt(value: float | None, spread: float | None = None) -> str:
@@ -427,9 +432,7 @@ def collect(folders: list[Path], out: Path, mean_over: Sequence[str] = ()) -> li
     With ``mean_over`` keys, runs differing only in those overrides are merged first
     (`merge_runs`).
     """
-    runs = find_runs(folders)
-    if mean_over:
-        runs = merge_runs(runs, mean_over)
+    runs = merge_runs(find_runs(folders), mean_over)
     label_runs(runs)
     atomic_write_text(out / "results.md", markdown(runs), overwrite=True)
     atomic_write_text(out / "results.csv", csv_text(runs), overwrite=True)

@@ -14,6 +14,8 @@ class DataError(VOError, ValueError):
 
     The message always names the file (and the 1-based line when there is one), the
     offending value and what was expected, so a user can fix the file without a debugger.
+    An error re-raised from a DataLoader worker is rebuilt from that text alone; its
+    ``path`` and ``line`` are then None (the text still names the file).
     """
 
     def __init__(

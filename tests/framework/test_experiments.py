@@ -360,7 +360,7 @@ def test_mean_over_seed_merges_the_seeds_of_each_variant(tmp_path: Path) -> None
         {"06": 4 * sd, "07": 6 * sd, "mean": 5 * sd, "all (pooled)": 5 * sd}
     )
     assert table_spread(spat, "t_rel") is None
-    assert full.results["06"]["baseline_t_rel"] == 70.0  # equal values stay exact
+    assert full.results["06"]["baseline_t_rel"] == 70.0
     table = markdown(runs)
     assert "| sequence | variant=full (2 runs) | variant=spat | constant velocity |" in table
     assert f"| 06 | 12.000 ± {4 / math.sqrt(2):.3f} | 30.000 | 70.000 |" in table
