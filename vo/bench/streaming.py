@@ -25,7 +25,6 @@ import dataclasses
 import os
 import resource
 import statistics
-import time
 from typing import Any
 
 import torch
@@ -38,7 +37,7 @@ from vo.bench.harness import (
     compose_run,
     environment,
     prepare,
-    sync,
+    stopwatch,
 )
 from vo.bench.model import QUICK_OVERRIDES
 from vo.models.network import NetworkState, build_network
@@ -89,41 +88,34 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def stream_record(options: RunOptions, carry_state: bool) -> dict[str, Any]:
-    """Feed one stream and measure both probes."""
+def stream_record(
+    options: RunOptions, cfg: dict[str, Any], net: torch.nn.Module, carry_state: bool
+) -> dict[str, Any]:
+    """Feed one stream of ``net`` (built from ``cfg``) and measure both probes."""
     device = options.torch_device
-    cfg = compose_run(QUICK_OVERRIDES if options.quick else [])
     data = cfg["data"]
     window, height, width = data["seq_len"], data["height"], data["width"]
-    torch.manual_seed(0)
-    net = prepare(build_network(cfg["model"]), options).eval()
-    compile_network(net, options)
     stream = StreamingVO(net, window=window, carry_state=carry_state)
     pool = torch.randn(POOL, 3, height, width, device=device)
     late = LATE_QUICK if options.quick else LATE if carry_state else LATE_FRESH
     probe = 2 * (window - 1)
     probes = {"at_20": range(EARLY, EARLY + probe), f"at_{late}": range(late, late + probe)}
-    ms: dict[str, list[float]] = {name: [] for name in probes}
+    seconds: dict[str, list[float]] = {name: [] for name in probes}
     memory: dict[str, dict[str, float]] = {}
     for i in range(late + probe):
         name = next((n for n, frames in probes.items() if i in frames), None)
         if name is not None and i == probes[name].start and device.type == "cuda":
             torch.cuda.reset_peak_memory_stats(device)
-        sync(device)
-        start = time.perf_counter()
-        with autocast(options):
+        with stopwatch(device, seconds[name] if name else []), autocast(options):
             stream.push(pool[i % POOL])
-        sync(device)
-        if name is None:
-            continue
-        ms[name].append(1e3 * (time.perf_counter() - start))
-        if i == probes[name].stop - 1:
+        if name is not None and i == probes[name].stop - 1:
             memory[name] = {"state_bytes": state_bytes(stream.state)}
             if device.type == "cuda":
                 memory[name]["peak_allocated_mb"] = torch.cuda.max_memory_allocated(device) / 2**20
             else:
                 memory[name]["resident_mb"] = round(_resident_mb(), 2)
                 memory[name]["peak_resident_mb"] = round(_peak_rss_mb(), 2)
+    ms = {name: [1e3 * t for t in values] for name, values in seconds.items()}
     early_name, late_name = probes
     early_ms, late_ms = statistics.median(ms[early_name]), statistics.median(ms[late_name])
     ratio = late_ms / early_ms
@@ -161,4 +153,9 @@ def stream_record(options: RunOptions, carry_state: bool) -> dict[str, Any]:
 
 def bench_streaming(options: RunOptions) -> list[dict[str, Any]]:
     """One record per stream: state carried across windows, and fresh windows."""
-    return [stream_record(options, carry) for carry in (True, False)]
+    cfg = compose_run(QUICK_OVERRIDES if options.quick else [])
+    torch.manual_seed(0)
+    # One network for both streams: with --compile, compiling is the slow part.
+    net = prepare(build_network(cfg["model"]), options).eval()
+    compile_network(net, options)
+    return [stream_record(options, cfg, net, carry) for carry in (True, False)]
