@@ -8,7 +8,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from tests.models.compose import compose_model
-from vo.bench.model import QUICK_OVERRIDES, ModelCase, count_gflop
+from vo.bench.harness import RunOptions
+from vo.bench.model import ModelCase, count_gflop, model_cases
 from vo.geometry import targets_from_poses
 from vo.models.convlstm import ConvLSTMCell, LSTMState
 from vo.models.encoders import FLOWNETS_LAYERS, scaled
@@ -125,11 +126,9 @@ def test_a_tracker_without_sequence_gives_the_same_network_output() -> None:
 
 
 def _tiny_case(variant: str) -> ModelCase:
-    extra = ["model/memory=none"] if variant == "tracking" else []
-    cfg = compose_model(
-        [o for o in QUICK_OVERRIDES if o.startswith("model.")] + extra, seq_len=3, theta_rot=0.005
-    )
-    return ModelCase(f"tiny/{variant}", cfg, {"name": "paper", "k": 100.0}, 64, 128, 3, 2, 1, 0)
+    """The bench's own quick case of ``variant`` (``full`` or ``tracking``)."""
+    cases = {c.name.split("/")[1]: c for c in model_cases(RunOptions(quick=True))}
+    return cases[variant]
 
 
 def _conv_gflop(width: float, pairs: int, height: int, image_width: int) -> float:
