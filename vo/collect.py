@@ -46,12 +46,11 @@ from typing import Any
 
 import numpy as np
 import yaml
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from vo.errors import DataError, VOError
-from vo.files import atomic_write_bytes, atomic_write_text
-from vo.plots import plot_trajectory
+from vo.files import atomic_write_text
+from vo.plots import new_figure, plot_trajectory, save_figure
 from vo.posefile import read_kitti_poses
 
 METRICS = {"t_rel": "t_rel (%)", "r_rel": "r_rel (deg/100 m)", "ate": "ATE (m)"}
@@ -335,13 +334,6 @@ def _curves(runs: list[Run]) -> dict[str, list[int]]:
     return curves
 
 
-def _figure(width: float, height: float, columns: int = 1) -> tuple[Figure, list[Any]]:
-    # Agg canvas without pyplot, as vo.plots: no display, no global figure state.
-    figure = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(figure)
-    return figure, [figure.add_subplot(1, columns, i + 1) for i in range(columns)]
-
-
 def plot(runs: list[Run]) -> Figure:
     """Mean t_rel and ATE over the sequences against sequence length, or per run.
 
@@ -349,7 +341,8 @@ def plot(runs: list[Run]) -> Figure:
     overrides, e.g. per variant of a variant x length grid); otherwise one bar per run.
     Merged runs (`merge_runs`) get their standard deviations as error bars.
     """
-    figure, axes = _figure(9.0, 3.5, columns=2)
+    figure = new_figure(9.0, 3.5)
+    axes = [figure.add_subplot(1, 2, i + 1) for i in range(2)]
     for ax, metric in zip(axes, ("t_rel", "ate"), strict=True):
         means = table_rows(runs, metric)[-2][1]
         errors = [(table_spread(r, metric) or {}).get("mean") or 0.0 for r in runs]
@@ -419,13 +412,6 @@ def trajectory_figures(runs: list[Run]) -> dict[str, Figure]:
     return figures
 
 
-def png_bytes(figure: Figure) -> bytes:
-    """The figure as PNG bytes (100 dpi)."""
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=100)
-    return buffer.getvalue()
-
-
 def collect(folders: list[Path], out: Path, mean_over: Sequence[str] = ()) -> list[Run]:
     """Read the runs below ``folders`` and write the tables and the plot into ``out``.
 
@@ -436,7 +422,7 @@ def collect(folders: list[Path], out: Path, mean_over: Sequence[str] = ()) -> li
     label_runs(runs)
     atomic_write_text(out / "results.md", markdown(runs), overwrite=True)
     atomic_write_text(out / "results.csv", csv_text(runs), overwrite=True)
-    atomic_write_bytes(out / plot_name(runs), png_bytes(plot(runs)), overwrite=True)
+    save_figure(plot(runs), out / plot_name(runs), overwrite=True, dpi=100)
     return runs
 
 

@@ -27,10 +27,18 @@ KMH_PER_MS = 3.6
 """The devkit plots speed in km/h."""
 
 
-def _figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float) -> Figure:
+    """An Agg-backed figure of ``width`` x ``height`` inches: no display, no pyplot state."""
     figure = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(figure)
     return figure
+
+
+def png_bytes(figure: Figure, dpi: int = 150) -> bytes:
+    """``figure`` as PNG bytes at ``dpi`` dots per inch."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()
 
 
 def _labelled(estimates: np.ndarray | Mapping[str, np.ndarray], name: str) -> dict[str, np.ndarray]:
@@ -63,7 +71,7 @@ def plot_trajectory(
     if plane not in PLANES:
         raise ValueError(f"unknown plane {plane!r}; expected one of {', '.join(PLANES)}")
     h, v = PLANES[plane]
-    figure = _figure(6.0, 6.0)
+    figure = new_figure(6.0, 6.0)
     axes = figure.add_subplot()
     gt_xyz = as_positions(gt, "ground truth")
     axes.plot(gt_xyz[:, h], gt_xyz[:, v], color="black", linestyle="--", label="ground truth")
@@ -96,7 +104,7 @@ def plot_drift(drifts: KittiDrift | Mapping[str, KittiDrift], against: str = "le
     if against not in ("length", "speed"):
         raise ValueError(f"unknown x axis {against!r}; expected 'length' or 'speed'")
     labelled = dict(drifts) if isinstance(drifts, Mapping) else {"estimate": drifts}
-    figure = _figure(10.0, 4.0)
+    figure = new_figure(10.0, 4.0)
     trans_axes, rot_axes = figure.subplots(1, 2)
     for label, drift in labelled.items():
         bins = drift.by_length if against == "length" else drift.by_speed
@@ -134,7 +142,5 @@ def save_figure(figure: Figure, path: str | Path, overwrite: bool = False, dpi: 
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ValueError(f"{path}: figures are saved as PNG; expected a .png file name")
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=dpi)
-    atomic_write_bytes(path, buffer.getvalue(), overwrite=overwrite)
+    atomic_write_bytes(path, png_bytes(figure, dpi), overwrite=overwrite)
     return path
