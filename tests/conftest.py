@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import torch
 
-REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = Path(os.environ.get("VO_SHARED_DATA", REPO.parent / "shared" / "data"))
+from vo.bench.metrics import shared_data
+
+SHARED_DATA = shared_data()
 
 
 def _shared(sub: str) -> Path:
