@@ -34,6 +34,9 @@ nonfinite_loss: raise
 val:
   # Umeyama alignment of the ATE: se3 (the model predicts metric scale), sim3, scale, none.
   ate_align: se3
+  # Pair distance of the translational RPE (s): val/rpe_trans is the RMSE of the position
+  # error over pairs this far apart, per second (m/s), the paper's Table 3 metric on TUM.
+  rpe_seconds: 1.0
   # Log a top-view trajectory figure (model, constant-velocity baseline, ground truth) of
   # every validation sequence to the loggers that take images (TensorBoard, wandb).
   figures: true

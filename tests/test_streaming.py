@@ -31,10 +31,11 @@ ATOL = 1e-6
 untrained network moves millimetres, and the round-off seen is about 1e-9)."""
 
 
-def tiny_net(memory: str = "parallax", seed: int = 0) -> BeyondTrackingNet:
+def tiny_net(memory: str = "parallax", seed: int = 0, scope: str = "window") -> BeyondTrackingNet:
     torch.manual_seed(seed)
     # Thresholds low enough that the untrained network's small motions store slots.
-    cfg = compose_model([*TINY, f"model/memory={memory}"], seq_len=T, theta_trans=1e-4)
+    scoped = [f"model.memory.scope={scope}"] if memory != "none" else []
+    cfg = compose_model([*TINY, f"model/memory={memory}", *scoped], seq_len=T, theta_trans=1e-4)
     return build_network(cfg).eval()
 
 
@@ -64,13 +65,18 @@ def windowed(net: BeyondTrackingNet, images: torch.Tensor, batch: int = 2) -> np
 
 def streamed(stream: StreamingVO, images: torch.Tensor) -> np.ndarray:
     stream.reset()
-    return np.stack([stream.push(image) for image in images])
+    poses = [pose for image in images for pose in stream.push(image)]
+    return np.stack([*poses, *stream.flush()])
 
 
-@pytest.mark.parametrize("memory", ["parallax", "none"])
-def test_streaming_equals_the_windowed_evaluation(memory: str) -> None:
+SCOPED = [("parallax", "window"), ("parallax", "causal"), ("none", "window")]
+"""Networks of both memory scopes, and one without memory (per frame in either)."""
+
+
+@pytest.mark.parametrize(("memory", "scope"), SCOPED)
+def test_streaming_equals_the_windowed_evaluation(memory: str, scope: str) -> None:
     # (N - 1) % (T - 1) == 0: the windows tile the sequence, none is shifted.
-    net = tiny_net(memory)
+    net = tiny_net(memory, scope=scope)
     images = frames(3 * (T - 1) + 1)
     expected = windowed(net, images)
     got = streamed(StreamingVO(net, T), images)
@@ -81,8 +87,11 @@ def test_streaming_equals_the_windowed_evaluation(memory: str) -> None:
     assert np.linalg.norm(expected[-1, :3, 3] - expected[0, :3, 3]) > 100 * ATOL
 
 
-def test_streaming_differs_from_the_windowed_evaluation_only_in_the_shifted_tail() -> None:
-    net = tiny_net()
+@pytest.mark.parametrize("scope", ["window", "causal"])
+def test_streaming_differs_from_the_windowed_evaluation_only_in_the_shifted_tail(
+    scope: str,
+) -> None:
+    net = tiny_net(scope=scope)
     images = frames(12)  # windows start 0, 3, 6 and, shifted from 9, at 8
     expected = windowed(net, images)
     got = streamed(StreamingVO(net, T), images)
@@ -91,8 +100,9 @@ def test_streaming_differs_from_the_windowed_evaluation_only_in_the_shifted_tail
     assert np.abs(got[last_regular + 1 :] - expected[last_regular + 1 :]).max() > 100 * ATOL
 
 
-def test_carry_state_keeps_tracker_and_memory_with_a_bounded_state() -> None:
-    net = tiny_net()
+@pytest.mark.parametrize("scope", ["window", "causal"])
+def test_carry_state_keeps_tracker_and_memory_with_a_bounded_state(scope: str) -> None:
+    net = tiny_net(scope=scope)
     images = frames(8 * (T - 1) + 1)
     reset = streamed(StreamingVO(net, T), images)
     stream = StreamingVO(net, T, carry_state=True)
@@ -100,7 +110,7 @@ def test_carry_state_keeps_tracker_and_memory_with_a_bounded_state() -> None:
     shapes, sizes, carried = [], [], []
     poses = []
     for k, image in enumerate(images):
-        poses.append(stream.push(image))
+        poses.extend(stream.push(image))
         state = stream.state
         assert state is not None
         if k > 0 and k % (T - 1) == 0:  # a window ended on this frame
@@ -145,7 +155,7 @@ def _numel(state: NetworkState) -> int:
 
 
 def test_carry_over_moves_the_memory_poses_into_the_new_frame() -> None:
-    net = tiny_net()
+    net = tiny_net(scope="causal")  # per-frame states: the buffer fills inside the window
     stream = StreamingVO(net, window=100)  # no re-anchoring inside this test
     for image in frames(7):
         stream.push(image)
@@ -179,5 +189,36 @@ def test_bad_frames_are_clear_errors() -> None:
     with pytest.raises(ValueError, match=r"\(3, 32, 64\) differs from the stream's frames"):
         stream.push(torch.zeros(3, 32, 64))
     stream.reset()
-    np.testing.assert_array_equal(stream.push(torch.zeros(3, 32, 64)), np.eye(4))
+    np.testing.assert_array_equal(stream.push(torch.zeros(3, 32, 64)), np.eye(4)[None])
     assert stream.frames == 1
+
+
+def test_window_scope_emits_each_window_when_it_is_complete() -> None:
+    # Latency T - 1: nothing comes out until the window's last frame, then its T - 1 poses;
+    # flush places an incomplete last window. Causal scope emits one pose per frame.
+    images = frames(3 * (T - 1) + 3)
+    window = StreamingVO(tiny_net(scope="window"), T)
+    causal = StreamingVO(tiny_net(scope="causal"), T)
+    assert (window.latency, causal.latency) == (T - 1, 0)
+    counts = [len(window.push(image)) for image in images]
+    assert counts == [1] + [0] * (T - 2) + [T - 1] + ([0] * (T - 2) + [T - 1]) * 2 + [0, 0]
+    assert window.pending == 2 and len(window.flush()) == 2 and window.pending == 0
+    assert len(window.flush()) == 0
+    assert [len(causal.push(image)) for image in images] == [1] * len(images)
+    assert len(causal.flush()) == 0
+
+
+def test_window_scope_streaming_refines_earlier_views_with_later_frames() -> None:
+    # The stream keeps the paper's reading: a window's first pose depends on its last frame
+    # (the untrained network moves it by about 1e-5; round-off is about 1e-9); a causal
+    # stream has placed that pose before the last frame arrives.
+    images = frames(T)
+    changed = images.clone()
+    changed[-1] = torch.roll(changed[-1], 5, dims=-1)
+    moved = {}
+    for scope in ("window", "causal"):
+        net = tiny_net(scope=scope)
+        before = streamed(StreamingVO(net, T), images)
+        after = streamed(StreamingVO(net, T), changed)
+        moved[scope] = np.abs(before[1] - after[1]).max()
+    assert moved["window"] > 10 * ATOL and moved["causal"] == 0.0

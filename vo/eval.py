@@ -199,14 +199,17 @@ def streamed_trajectory(
         bar: a progress bar advanced by one per frame.
 
     Returns:
-        ``(M, 4, 4)`` float64 poses in the sequence's first frame.
+        ``(M, 4, 4)`` float64 poses in the sequence's first frame, one per frame (with
+        window scope a window's poses come out when it is complete, and `StreamingVO.flush`
+        places the incomplete last one).
     """
     stream.reset()
     poses = []
     for image in images:
-        poses.append(stream.push(image))
+        poses.extend(stream.push(image))
         if bar is not None:
             bar.update(1)
+    poses.extend(stream.flush())
     return np.stack(poses)
 
 

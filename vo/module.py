@@ -5,7 +5,9 @@ paper's ablations are config overrides of this one class. Validation runs whole 
 sequences: window predictions are chained into one trajectory per sequence and scored with
 the KITTI drift and ATE metrics, next to a constant-velocity baseline.
 
-Each validation logs ``val/t_rel``, ``val/r_rel``, ``val/ate`` (and ``val/baseline/*``),
+Each validation logs ``val/t_rel``, ``val/r_rel``, ``val/ate``, ``val/rpe_trans`` (the
+translational RPE over pairs ``val.rpe_seconds`` apart, RMSE in m/s for 1 s: the paper's
+Table 3 metric), the same for the baseline under ``val/baseline/*``,
 ``val/window_loss``, the memory statistics of `memory_statistics` (``val/memory_slots``,
 ``val/memory_stored``, ``val/attention_entropy``, ``val/attention_entropy_ratio``; not for
 the tracking-only variant) and a top-view trajectory figure per sequence
@@ -30,7 +32,7 @@ from torchmetrics import MeanMetric
 from vo.callbacks import log_figure
 from vo.errors import ConfigError, VOError
 from vo.geometry import targets_from_poses, vec_to_pose
-from vo.metrics import ate, kitti_drift
+from vo.metrics import ate, kitti_drift, rpe
 from vo.metrics.baseline import constant_velocity_trajectory
 from vo.metrics.torchmetrics import AteMetric, KittiDriftMetric
 from vo.models.network import BeyondTrackingNet, NetworkOutput, build_network
@@ -131,6 +133,11 @@ class VOModule(L.LightningModule):
         self.val_ate = AteMetric(align=self.ate_align)
         self.base_drift = KittiDriftMetric()
         self.base_ate = AteMetric(align=self.ate_align)
+        self.rpe_seconds: float = cfg.get("val", {}).get("rpe_seconds", 1.0)
+        # Pooled RPE RMSE = sqrt(mean squared pair error over every pair of every process).
+        self.rpe_squares = nn.ModuleDict(
+            {name: MeanMetric().set_dtype(torch.float64) for name in ("val", "val/baseline")}
+        )
         # Means over every validation window / step of every process, reduced at epoch end
         # (torchmetrics states), so ranks may see different numbers of batches.
         self.val_means = nn.ModuleDict(
@@ -227,6 +234,12 @@ class VOModule(L.LightningModule):
                     f"has {len(gt)}; the evaluation windows must cover every frame once"
                 )
             base = constant_velocity_trajectory(motion, len(gt))
+            model_speed, base_speed = (
+                self._rpe_per_second(seq, gt, est),
+                self._rpe_per_second(seq, gt, base),
+            )
+            self.rpe_squares["val"].update(torch.from_numpy(model_speed**2))
+            self.rpe_squares["val/baseline"].update(torch.from_numpy(base_speed**2))
             self.val_drift.update(gt, est)
             self.val_ate.update(gt, est)
             self.base_drift.update(gt, base)
@@ -239,16 +252,36 @@ class VOModule(L.LightningModule):
                 "baseline_t_rel": base_drift.t_rel,
                 "baseline_r_rel": base_drift.r_rel,
                 "baseline_ate": ate(gt, base, align=self.ate_align).rmse,
+                "rpe_trans": float(np.sqrt(np.mean(model_speed**2))),
+                "baseline_rpe_trans": float(np.sqrt(np.mean(base_speed**2))),
                 "frames": float(len(gt)),
             }
             trajectories[seq] = (gt, est)
         return results, trajectories
 
+    def _rpe_per_second(self, seq: str, gt: np.ndarray, est: np.ndarray) -> np.ndarray:
+        """Translational RPE of each pair ``val.rpe_seconds`` apart, per second of the pair.
+
+        Args:
+            seq: validation sequence name (its timestamps give the frame rate).
+            gt: ``(N, 4, 4)`` ground truth; est: ``(N, 4, 4)`` the estimate of the same frames.
+
+        Returns:
+            ``(P,)`` position errors over the pairs' duration (m/s); the pair distance in
+            frames is ``rpe_seconds`` over the median frame interval, at least one frame.
+        """
+        stamps = self.trainer.datamodule.sequence_trajectory("val", seq).stamps
+        if stamps is None or len(stamps) < 2:
+            raise VOError(f"validation sequence {seq}: no timestamps, so no RPE per second")
+        frame_seconds = float(np.median(np.diff(stamps)))
+        delta = max(1, round(self.rpe_seconds / frame_seconds))
+        return rpe(gt, est, delta).trans_errors / (delta * frame_seconds)
+
     def on_validation_epoch_end(self) -> None:
         if self.trainer.sanity_checking:
             # The sanity check sees a few batches, not whole sequences: nothing to score.
             self._windows.clear()
-            for mean in self.val_means.values():
+            for mean in (*self.val_means.values(), *self.rpe_squares.values()):
                 mean.reset()
             return
         results, trajectories = self._score_sequences()
@@ -269,6 +302,9 @@ class VOModule(L.LightningModule):
             logged[f"{prefix}/t_rel"] = float(d["t_rel"])
             logged[f"{prefix}/r_rel"] = float(d["r_rel"])
             logged[f"{prefix}/ate"] = float(a["rmse"])
+            squares = self.rpe_squares[prefix]
+            logged[f"{prefix}/rpe_trans"] = math.sqrt(float(squares.compute()))
+            squares.reset()
             drift.reset()
             ate_metric.reset()
         pooled = dict(logged)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import matplotlib.image
 import nbformat
+import numpy as np
 import pytest
 import yaml
 from hydra import compose, initialize_config_module
@@ -130,10 +131,35 @@ def check_every_run_in_tables(sweep: Path, labels: dict[Path, str]) -> None:
                     assert float(cell) == value
                     assert f"{value:.3f}" in text
         assert math.isfinite(results["all"]["ate"])
+        check_rpe_per_second(job, results)
         # The constant-velocity baseline is the same for every run of the same data.
         assert float(table[("ate", "all (pooled)")]["constant velocity"]) == pytest.approx(
             results["all"]["baseline_ate"], rel=1e-12
         )
+
+
+def check_rpe_per_second(job: Path, results: dict[str, dict[str, float | None]]) -> None:
+    """``rpe_trans`` (m/s) equals evo's translational RPE over pairs 1 s apart, per second.
+
+    The tiny synthetic street runs at 10 Hz, so the pairs are 10 frames apart; evo reads the
+    run's own trajectory files. One held-out sequence: its value is also the pooled one.
+    """
+    from evo.core import metrics
+    from evo.core.trajectory import PosePath3D
+
+    def path(name: str) -> PosePath3D:
+        rows = np.loadtxt(job / "trajectories" / name).reshape(-1, 3, 4)
+        return PosePath3D(poses_se3=[np.vstack([r, [0, 0, 0, 1]]) for r in rows])
+
+    rpe = metrics.RPE(
+        metrics.PoseRelation.translation_part, delta=10, delta_unit=metrics.Unit.frames
+    )
+    rpe.process_data((path("02_gt.txt"), path("02_est.txt")))
+    expected = rpe.get_statistic(metrics.StatisticsType.rmse) / 1.0  # pairs 1.0 s apart
+    assert results["02"]["rpe_trans"] == pytest.approx(expected, rel=1e-9)
+    # The pooled value passes through a torchmetrics mean (float32 state under Lightning).
+    assert results["all"]["rpe_trans"] == pytest.approx(expected, rel=1e-6)
+    assert results["all"]["baseline_rpe_trans"] > 0
 
 
 def check_png(path: Path) -> None:

@@ -129,10 +129,19 @@ def cat_outputs(parts: list[NetworkOutput]) -> NetworkOutput:
 @pytest.mark.parametrize(
     ("memory", "attention", "extra"),
     [
-        # 3 slots over 8 steps: FIFO eviction happens inside and across chunks.
-        ("all", "spatial_temporal", ["model.memory.slots=3"]),
-        ("parallax", "temporal", ["model.memory.theta_rot=0.02", "model.memory.theta_trans=0.05"]),
-        ("interval", "average", ["model.memory.slots=2"]),
+        # 3 slots over 8 steps: FIFO eviction happens inside and across chunks. Chunks equal
+        # the whole window only with causal scope (window scope reads the call's buffer).
+        ("all", "spatial_temporal", ["model.memory.slots=3", "model.memory.scope=causal"]),
+        (
+            "parallax",
+            "temporal",
+            [
+                "model.memory.theta_rot=0.02",
+                "model.memory.theta_trans=0.05",
+                "model.memory.scope=causal",
+            ],
+        ),
+        ("interval", "average", ["model.memory.slots=2", "model.memory.scope=causal"]),
         ("none", "spatial_temporal", []),
     ],
 )
@@ -244,3 +253,82 @@ def test_plugins_are_listed() -> None:
         "uncertainty",
     ):
         assert name in text
+
+
+@pytest.mark.parametrize("memory", ["parallax", "all", "interval"])
+def test_window_scope_later_frames_refine_earlier_views(memory: str) -> None:
+    # The paper refines every view against the memory of the whole window (Section 3.4):
+    # with window scope a change of the last frame reaches the first view's refined pose;
+    # with causal scope it reaches only the last pose. Tracking is causal in both.
+    # parallax with zero thresholds stores every step, like `all` and `interval` (every 2).
+    extra = ["model.memory.theta_rot=0.0", "model.memory.theta_trans=0.0"] * (memory == "parallax")
+    images = torch.randn(
+        2, 6, 3, 64, 64, dtype=torch.float64, generator=torch.Generator().manual_seed(8)
+    )
+    changed = images.clone()
+    changed[:, -1] = torch.randn(2, 3, 64, 64, dtype=torch.float64)
+    for scope in ("window", "causal"):
+        torch.manual_seed(9)
+        net = tiny_net(
+            memory, "spatial_temporal", [*extra, f"model.memory.scope={scope}"], seq_len=6
+        )
+        net = net.double().eval()
+        assert net.memory_policy.scope == scope
+        with torch.no_grad():
+            before, after = net(images), net(changed)
+        torch.testing.assert_close(before.rel[:, :-1], after.rel[:, :-1], rtol=0, atol=0)
+        first_moved = (before.abs[:, 0] - after.abs[:, 0]).abs().max().item()
+        if scope == "window":
+            assert first_moved > 1e-6, "window scope: the first view ignored the last frame"
+        else:
+            assert first_moved == 0.0, "causal scope: the first view saw a later frame"
+            torch.testing.assert_close(before.abs[:, :-1], after.abs[:, :-1], rtol=0, atol=0)
+        assert not torch.equal(before.abs[:, -1], after.abs[:, -1])
+
+
+def test_window_scope_refines_the_first_view_against_the_whole_windows_buffer() -> None:
+    # Hand-built first step: with `all` and N = K slots the window's buffer holds every
+    # tracker output; the first view is guided by its own tracker output (no refined output
+    # yet), attends over all K states and goes through one refiner step.
+    torch.manual_seed(10)
+    net = tiny_net("all", "spatial_temporal", ["model.memory.scope=window"], seq_len=5)
+    net = net.double().eval()
+    images = torch.randn(2, 5, 3, 64, 64, dtype=torch.float64)
+    with torch.no_grad():
+        out = net(images)
+        state = net.start(images[:, 0])
+        features = net.encode(images[:, 1:], images[:, 0])
+        tracked = net.track(features, state)
+        mask = torch.ones(2, 4, dtype=torch.bool)
+        observation = net.refiner.observe(features[:, 0])
+        result = net.attention(tracked.hidden[:, 0], tracked.hidden, mask, observation)
+        h, _ = net.refiner.recur(result.memory, result.observation, None)
+        first = net.refiner.head(h)
+    assert net.slots == 5  # the buffer is larger than the 4 steps: nothing is evicted
+    torch.testing.assert_close(out.abs[:, 0], first, rtol=0, atol=1e-10)
+    torch.testing.assert_close(out.attention[:, 0, 1:], result.temporal, rtol=0, atol=1e-10)
+    assert out.memory_mask[:, :, 1:].all() and not out.memory_mask[:, :, 0].any()
+
+
+@pytest.mark.parametrize("memory", ["parallax", "interval"])
+def test_window_and_causal_scope_store_the_same_steps(memory: str) -> None:
+    # The scope changes when the buffer is read, not what the policy stores; with window
+    # scope every step reads the final buffer, so its mask is the last causal mask.
+    extra = ["model.memory.theta_rot=0.02", "model.memory.theta_trans=0.05"] * (
+        memory == "parallax"
+    )
+    images = torch.randn(3, 7, 3, 64, 64, dtype=torch.float64)
+    outs = {}
+    for scope in ("window", "causal"):
+        torch.manual_seed(11)
+        net = tiny_net(memory, "temporal", [*extra, f"model.memory.scope={scope}"], seq_len=7)
+        with torch.no_grad():
+            outs[scope] = net.double().eval()(images)
+    assert torch.equal(outs["window"].stored, outs["causal"].stored)
+    final = outs["causal"].memory_mask[:, -1:]
+    assert torch.equal(outs["window"].memory_mask, final.expand_as(outs["window"].memory_mask))
+
+
+def test_memory_scope_must_be_window_or_causal() -> None:
+    with pytest.raises(ConfigError, match=r"model\.memory\.scope='future'.*'window'.*'causal'"):
+        tiny_net("all", "temporal", ["model.memory.scope=future"])

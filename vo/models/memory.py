@@ -17,6 +17,27 @@ accumulated from the predicted relative poses (detached: the choice is not train
 the angle of their relative rotation (rad) and the distance between their positions (m),
 and ``mode`` says whether ``any`` (the paper's reading: "rotational *and* translational
 distances are utilized" with either large enough) or ``all`` must pass.
+
+Scope (``scope``, on every policy that builds a buffer): which states a view is refined
+against. The paper builds the memory first and then refines every view against it:
+
+- Section 3.4: "Once the *Memory* is constructed, the *Refining* module estimates the
+  absolute pose of each view by aligning corresponding observation with the *Memory*";
+- Section 1: "The *Refining* component ameliorates previous results with the contexts
+  stored in the *Memory*", and Section 2: "previous poses can be updated by aligning
+  filtered features with the *Memory*";
+- Section 3.3: "As both previous and new observations are gathered, the *Memory* can be
+  used to optimize previous poses";
+- supplementary, sequence length: "our model preserves information explicitly over the
+  whole sequence and refines previous outputs with new observations", which is why longer
+  windows help.
+
+So ``window`` (the default, the paper's reading): the policy runs over all ``K`` tracked
+steps of a call first (`MemoryPolicy.build`), then every view is refined against that one
+buffer and mask; a later frame of the window changes the refined pose of an earlier view.
+``causal`` (for online output, one pose as each frame arrives): the buffer of step ``t``
+holds only the states stored up to ``t`` (`MemoryPolicy.step` inside the refining loop).
+The store decisions are the same in both scopes; only when they are read differs.
 """
 
 from __future__ import annotations
@@ -87,17 +108,29 @@ def write(memory: MemoryState, feature: Tensor, pose: Tensor, store: Tensor) -> 
     )
 
 
+SCOPES = ("window", "causal")
+"""Memory scopes: refine every view against the whole call's buffer, or only against the past."""
+
+
 class MemoryPolicy:
     """Base of the memory policies: decides per batch item whether the current state is stored.
 
     Args:
         slots: buffer size ``N``; 0 means no memory (and no refining branch).
+        scope: ``window`` (refine every view against the buffer built over the whole call)
+            or ``causal`` (against the states stored so far); see the module docstring.
     """
 
-    def __init__(self, slots: int) -> None:
+    def __init__(self, slots: int, scope: str = "window") -> None:
         if not isinstance(slots, int) or isinstance(slots, bool) or slots < 0:
             raise ConfigError(f"memory slots={slots!r}: expected a non-negative integer (N)")
+        if scope not in SCOPES:
+            raise ConfigError(
+                f"model.memory.scope={scope!r}: expected 'window' (the paper: every view refined "
+                "against the window's memory) or 'causal' (online: only past states)"
+            )
         self.slots = slots
+        self.scope = scope
 
     def wants(self, pose: Tensor, memory: MemoryState) -> Tensor:
         """``(B,)`` bool: the policy's own rule, before "the first step is always stored"."""
@@ -123,6 +156,27 @@ class MemoryPolicy:
         store = self.select(pose, memory)
         return write(memory, feature, pose, store), store
 
+    def build(
+        self, memory: MemoryState, features: Tensor, poses: Tensor
+    ) -> tuple[MemoryState, Tensor]:
+        """Run the policy over ``K`` steps in order: the buffer of a ``window``-scope call.
+
+        Args:
+            memory: the buffer before the first step.
+            features: ``(B, K, C, h, w)`` tracker states of the steps.
+            poses: ``(B, K, 4, 4)`` their accumulated poses.
+
+        Returns:
+            The buffer after the last step and the ``(B, K)`` bool store decisions. Each
+            decision depends on the slot stored before it, so the steps run in order; each
+            is a few tensor ops over the batch.
+        """
+        stores = []
+        for i in range(features.shape[1]):
+            memory, store = self.step(memory, features[:, i], poses[:, i])
+            stores.append(store)
+        return memory, torch.stack(stores, 1)
+
 
 def _positive_int(value: object, key: str, policy: str) -> int:
     if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -146,10 +200,13 @@ class ParallaxPolicy(MemoryPolicy):
         theta_trans: translation threshold (m) on ``|t_now - t_last|``.
         mode: ``any`` (either threshold reached) or ``all`` (both).
         slots: buffer size ``N``.
+        scope: ``window`` or ``causal`` (`MemoryPolicy`).
     """
 
-    def __init__(self, theta_rot: float, theta_trans: float, mode: str, slots: int) -> None:
-        super().__init__(_positive_int(slots, "slots", "parallax"))
+    def __init__(
+        self, theta_rot: float, theta_trans: float, mode: str, slots: int, scope: str = "window"
+    ) -> None:
+        super().__init__(_positive_int(slots, "slots", "parallax"), scope)
         self.theta_rot = _non_negative(theta_rot, "theta_rot", "parallax", "rad")
         self.theta_trans = _non_negative(theta_trans, "theta_trans", "parallax", "m")
         if mode not in ("any", "all"):
@@ -175,8 +232,8 @@ class ParallaxPolicy(MemoryPolicy):
 class AllPolicy(MemoryPolicy):
     """Store every step (the paper's "vanilla choice"); FIFO once ``slots`` are full."""
 
-    def __init__(self, slots: int) -> None:
-        super().__init__(_positive_int(slots, "slots", "all"))
+    def __init__(self, slots: int, scope: str = "window") -> None:
+        super().__init__(_positive_int(slots, "slots", "all"), scope)
 
     def wants(self, pose: Tensor, memory: MemoryState) -> Tensor:
         return torch.ones_like(memory.since, dtype=torch.bool)
@@ -188,10 +245,11 @@ class IntervalPolicy(MemoryPolicy):
     Args:
         every: steps between two stores (1 is `AllPolicy`).
         slots: buffer size ``N``.
+        scope: ``window`` or ``causal`` (`MemoryPolicy`).
     """
 
-    def __init__(self, every: int, slots: int) -> None:
-        super().__init__(_positive_int(slots, "slots", "interval"))
+    def __init__(self, every: int, slots: int, scope: str = "window") -> None:
+        super().__init__(_positive_int(slots, "slots", "interval"), scope)
         self.every = _positive_int(every, "every", "interval")
 
     def wants(self, pose: Tensor, memory: MemoryState) -> Tensor:
@@ -211,21 +269,23 @@ class NoMemory(MemoryPolicy):
 @MEMORY_POLICIES.register(
     "parallax", "store when rotation/translation since the last slot pass thresholds (paper)"
 )
-def parallax(theta_rot: float, theta_trans: float, slots: int, mode: str = "any") -> ParallaxPolicy:
+def parallax(
+    theta_rot: float, theta_trans: float, slots: int, mode: str = "any", scope: str = "window"
+) -> ParallaxPolicy:
     """Build the paper's key-frame rule (see `ParallaxPolicy`)."""
-    return ParallaxPolicy(theta_rot, theta_trans, mode, slots)
+    return ParallaxPolicy(theta_rot, theta_trans, mode, slots, scope)
 
 
 @MEMORY_POLICIES.register("all", "store every tracker state (FIFO when full)")
-def all_states(slots: int) -> AllPolicy:
+def all_states(slots: int, scope: str = "window") -> AllPolicy:
     """Build the store-everything policy."""
-    return AllPolicy(slots)
+    return AllPolicy(slots, scope)
 
 
 @MEMORY_POLICIES.register("interval", "store every k-th tracker state")
-def interval(every: int, slots: int) -> IntervalPolicy:
+def interval(every: int, slots: int, scope: str = "window") -> IntervalPolicy:
     """Build the fixed-interval policy."""
-    return IntervalPolicy(every, slots)
+    return IntervalPolicy(every, slots, scope)
 
 
 @MEMORY_POLICIES.register("none", "no memory and no refining branch (tracking-only ablation)")

@@ -11,14 +11,23 @@ Per step ``t`` (frame pair ``(I_{t-1}, I_t)``) of a stream:
 5. refining: ``O^A_t, H^A_t = U^A(fuse([M'_t, X'_t]), H^A_{t-1})`` and the absolute pose of
    frame ``t`` in the stream's first frame.
 
+Memory scope (``model.memory.scope``, `vo.models.memory`): with ``window`` (the paper's
+reading) step 3 runs for all steps of a call before steps 4-5 of any, so every view of a
+window is refined against the memory of the whole window; with ``causal`` steps 3-5 run
+together per step and view ``t`` sees only states up to ``t``. The scope applies to the
+steps of one call: `forward` over a window gives the window reading, `step` (one step per
+call) is causal by construction, which is why `vo.streaming.StreamingVO` feeds a
+``window``-scope network whole windows.
+
 With the ``none`` memory policy steps 3-5 do not exist (no parameters are built) and the
 absolute poses are the integrated relative poses.
 
 Order of work in a call over ``K`` steps: tracking does not depend on steps 3-5, so
 `BeyondTrackingNet.track` runs it for all ``K`` steps first (its input convolution and pose
 head batched over the steps), then `BeyondTrackingNet.refine` runs steps 3-5 step by step
-(each needs the previous refined output) with the pose head batched after the loop. The
-results are those of running the steps one by one (`step`), up to float rounding.
+(each needs the previous refined output) with the pose head batched after the loop. With
+``causal`` scope the results are those of running the steps one by one (`step`), up to float
+rounding.
 
 Streaming: `NetworkState` holds everything a later call needs (both recurrent states, the
 buffer, the accumulated pose, the last guide and the last image), so ``forward`` over a
@@ -270,9 +279,12 @@ class BeyondTrackingNet(nn.Module):
     ) -> tuple[RefineOutput, list[AttentionResult]]:
         """Remembering, attention and refining over the ``K`` tracked steps.
 
-        Each step depends on the previous one's refined output (the attention's guide), so
-        the steps run in order; the observation projection and the pose head, which do not,
-        run once on all steps.
+        With ``window`` scope the memory policy first runs over all ``K`` steps and every
+        view is refined against that one buffer; with ``causal`` scope step ``t`` reads the
+        buffer after storing step ``t`` (`vo.models.memory`). Each refining step depends on
+        the previous one's refined output (the attention's guide), so the steps run in
+        order; the observation projection and the pose head, which do not, run once on all
+        steps.
 
         Args:
             features: ``(B, K, C_x, h, w)`` encoder features.
@@ -293,11 +305,20 @@ class BeyondTrackingNet(nn.Module):
         refiner_state = state.refiner
         with record_function("vo.memory_attention"):
             observations = self.refiner.observe(features.flatten(0, 1)).unflatten(0, (b, k))
+        window = self.memory_policy.scope == "window"
+        if window:
+            with record_function("vo.memory_attention"):
+                memory, window_stores = self.memory_policy.build(memory, hidden, tracked.poses)
         attended: list[AttentionResult] = []
         masks, stores, refined = [], [], []
         for i in range(k):
             with record_function("vo.memory_attention"):
-                memory, store = self.memory_policy.step(memory, hidden[:, i], tracked.poses[:, i])
+                if window:
+                    store = window_stores[:, i]
+                else:
+                    memory, store = self.memory_policy.step(
+                        memory, hidden[:, i], tracked.poses[:, i]
+                    )
                 result = self.attention(guide, memory.slots, memory.mask, observations[:, i])
             with record_function("vo.refiner"):
                 refiner_state = self.refiner.recur(result.memory, result.observation, refiner_state)
@@ -346,6 +367,15 @@ class BeyondTrackingNet(nn.Module):
             state=new,
         )
         return output, attended
+
+    def run_steps(self, features: Tensor, state: NetworkState) -> NetworkOutput:
+        """``K`` steps as one call from encoder features ``(B, K, C_x, h, w)`` of new pairs.
+
+        One call is one window for the memory scope: with ``window`` scope every one of the
+        ``K`` views is refined against the buffer built over all of them. ``state.last_image``
+        is passed through unchanged (the caller knows the newest frame).
+        """
+        return self._run(features, state)[0]
 
     def step(self, features: Tensor, state: NetworkState) -> tuple[StepOutput, NetworkState]:
         """One step from the encoder features ``X_t (B, C_x, h, w)`` of the newest pair.

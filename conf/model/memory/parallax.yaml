@@ -9,3 +9,9 @@ theta_trans: ${data.theta_trans}
 mode: any
 # Buffer size N (paper: the sequence length); the oldest slot is dropped when full (FIFO).
 slots: ${data.seq_len}
+# Which states a view is refined against. window (the paper, Section 3.4: "Once the Memory is
+# constructed, the Refining module estimates the absolute pose of each view"): the policy runs
+# over the whole window first, then every view is refined against that buffer, so later frames
+# refine earlier poses. causal: only the states stored up to the current frame, for online
+# output as each frame arrives (vo.streaming.StreamingVO emits per frame).
+scope: window
