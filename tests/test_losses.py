@@ -9,22 +9,26 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from tests.models.compose import compose_loss
+from tests.models.compose import compose_loss, compose_model
 from vo.errors import ConfigError
-from vo.losses import GeodesicLoss, PaperLoss, UncertaintyLoss
-from vo.models.network import NetworkOutput, NetworkState
+from vo.losses import GeodesicLoss, PaperLoss, UncertaintyLoss, has_refiner
+from vo.models.network import NetworkOutput, NetworkState, build_network
 from vo.registry import LOSSES
 
 
-def output(rel: torch.Tensor, absolute: torch.Tensor) -> NetworkOutput:
+def output(rel: torch.Tensor, absolute: torch.Tensor, refined: bool = True) -> NetworkOutput:
+    """A network output; ``refined``: from a network with memory and refiner (one slot)."""
     b, k = rel.shape[:2]
+    slots = 1 if refined else 0
     state = NetworkState(last_image=torch.zeros(b, 3, 1, 1), pose=torch.eye(4).expand(b, 4, 4))
     return NetworkOutput(
         rel=rel,
         abs=absolute,
-        memory_mask=torch.zeros(b, k, 0, dtype=torch.bool),
-        stored=torch.zeros(b, k, dtype=torch.bool),
-        attention=None,
+        memory_mask=torch.ones(b, k, slots, dtype=torch.bool),
+        stored=torch.ones(b, k, dtype=torch.bool)
+        if refined
+        else torch.zeros(b, k, dtype=torch.bool),
+        attention=torch.ones(b, k, slots) if refined else None,
         spatial=None,
         spatial_obs=None,
         state=state,
@@ -120,10 +124,78 @@ def test_uncertainty_loss_weights_terms_by_learned_log_variances() -> None:
     assert float(loss.log_var_trans.grad) == pytest.approx(1 - trans * math.exp(-0.5), abs=1e-12)
 
 
+# Without a refiner: is L_global on the integrated poses (integrated_global) -------------------
+@pytest.mark.parametrize("make", [PaperLoss, GeodesicLoss])
+def test_without_refiner_the_default_trains_by_the_local_term_alone(make: type) -> None:
+    pred_rel, pred_abs, target_rel, target_abs = hand_case()
+    rel, absolute = pred_rel.clone().requires_grad_(True), pred_abs.clone().requires_grad_(True)
+    losses = make(k=10)(output(rel, absolute, refined=False), target_rel, target_abs)
+    # Only the local term is the loss (the paper: tracking learns relative poses).
+    assert losses["loss"].item() == losses["local"].item()
+    if make is PaperLoss:  # the hand values of test_paper_loss_equals_hand_value
+        assert losses["loss"].item() == pytest.approx(4.5 / 2, abs=1e-12)
+        assert losses["global"].item() == pytest.approx(6.0 / 2, abs=1e-12)  # still logged
+    assert losses["global"].item() > 1.0 and not losses["global"].requires_grad
+    losses["loss"].backward()
+    assert absolute.grad is None  # no gradient through the integrated poses
+    assert rel.grad is not None and rel.grad.abs().sum() > 0
+
+
+def test_without_refiner_integrated_global_keeps_the_old_behaviour() -> None:
+    pred_rel, pred_abs, target_rel, target_abs = hand_case()
+    absolute = pred_abs.clone().requires_grad_(True)
+    losses = PaperLoss(k=10, integrated_global=True)(
+        output(pred_rel, absolute, refined=False), target_rel, target_abs
+    )
+    assert losses["loss"].item() == pytest.approx(10.5 / 2, abs=1e-12)
+    losses["loss"].backward()
+    assert absolute.grad is not None and absolute.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("integrated_global", [False, True])
+def test_with_refiner_the_global_term_always_applies(integrated_global: bool) -> None:
+    pred_rel, pred_abs, target_rel, target_abs = hand_case()
+    losses = PaperLoss(k=10, integrated_global=integrated_global)(
+        output(pred_rel, pred_abs), target_rel, target_abs
+    )
+    assert float(losses["loss"]) == pytest.approx(10.5 / 2, abs=1e-12)
+
+
+def test_uncertainty_loss_without_refiner_uses_the_local_terms() -> None:
+    pred_rel, pred_abs, target_rel, target_abs = hand_case()
+    for integrated_global, trans, rot in ((False, 3.0 / 2, 0.15 / 2), (True, 6.5 / 2, 0.4 / 2)):
+        loss = UncertaintyLoss(0.5, -1.0, integrated_global=integrated_global).double()
+        got = loss(output(pred_rel, pred_abs, refined=False), target_rel, target_abs)["loss"]
+        expected = trans * math.exp(-0.5) + 0.5 + rot * math.exp(1.0) - 1.0
+        assert got.item() == pytest.approx(expected, abs=1e-12)
+
+
+def test_refiner_is_read_from_a_real_network_output() -> None:
+    # The loss tells the variants apart by the output alone: check it on the built networks.
+    images = torch.zeros(1, 3, 3, 64, 64)
+    small = [
+        "model/encoder=light",
+        "model.tracker.head_channels=8",
+        "model.refiner.head_channels=8",
+    ]
+    for memory, refined in (("none", False), ("parallax", True)):
+        net = build_network(compose_model([*small, f"model/memory={memory}"]))
+        assert has_refiner(net(images)) is refined
+
+
+@pytest.mark.parametrize("name", ["paper", "geodesic", "uncertainty"])
+def test_integrated_global_must_be_a_boolean(name: str) -> None:
+    cfg = {**compose_loss(name, k=1.0), "integrated_global": "yes"}
+    with pytest.raises(ConfigError, match="integrated_global='yes', expected true or false"):
+        LOSSES.build(cfg)
+
+
 @pytest.mark.parametrize("name", ["paper", "geodesic", "uncertainty"])
 def test_loss_configs_build_through_the_registry(name: str) -> None:
     cfg = compose_loss(name, k=1.0)
+    assert cfg["integrated_global"] is False  # the paper's reading is the default
     loss = LOSSES.build(cfg)
+    assert loss.integrated_global is False
     if name != "uncertainty":
         assert loss.k == 1.0
     pred_rel, pred_abs, target_rel, target_abs = hand_case()

@@ -2,3 +2,6 @@
 name: geodesic
 # Rotation weight k (KITTI 100, TUM 1), from the data config.
 k: ${data.k}
+# Without a refiner, whether L_global also applies to the integrated poses (see
+# conf/loss/paper.yaml: false, the paper's reading, trains the tracker by L_local alone).
+integrated_global: false

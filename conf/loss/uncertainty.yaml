@@ -7,3 +7,6 @@ init_log_var_trans: 0.0
 init_log_var_rot: -3.0
 # Measure rotation errors as geodesic angles instead of rotation-vector differences.
 geodesic: false
+# Without a refiner, whether the global terms also enter L_trans and L_rot on the integrated
+# poses (see conf/loss/paper.yaml: false, the paper's reading, uses the local terms alone).
+integrated_global: false
