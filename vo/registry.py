@@ -106,7 +106,7 @@ class Registry(Generic[T]):
 
 
 ENCODERS: Registry[Any] = Registry("encoder", ("vo.models.encoders",))
-TRACKERS: Registry[Any] = Registry("tracker", ("vo.models.tracker",))
+TRACKERS: Registry[Any] = Registry("tracker", ("vo.models.tracker", "vo.models.lstm_tracker"))
 MEMORY_POLICIES: Registry[Any] = Registry("memory policy", ("vo.models.memory",))
 ATTENTIONS: Registry[Any] = Registry("attention", ("vo.models.attention",))
 LOSSES: Registry[Any] = Registry("loss", ("vo.losses",))
