@@ -1,0 +1,331 @@
+"""Confidence intervals over seeds in ``tools/collect_results.py --mean-over seed`` and the
+report notebook, on hand-computed ``results.json`` fixtures.
+
+The fixture is one multirun of four variants x seeds 1..3 (``spat`` also has seed 4, which
+``full`` lacks). Pooled t_rel by hand:
+
+    full      10, 12, 14     mean 12, sd 2
+    tracking  20, 25, 27     paired differences 10, 13, 13: mean 12, sd sqrt(3)
+    temp      11, 11, 15     differences 1, -1, 1: mean 1/3, sd sqrt(4/3)
+    spat      8, 9.5, 12 (seed 4: 30, unpaired)   differences -2, -2.5, -2: mean -13/6,
+              sd sqrt(1/12)
+
+With Student's t_{0.975, 2} = 4.302653 (tables) the 95% half-widths are t sd / sqrt(3):
+full 4.968275, tracking 4.302653, temp 2.868435, spat 0.717109.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import nbformat
+import pytest
+import yaml
+from jupyter_client.kernelspec import KernelSpecManager
+from jupyter_client.manager import KernelManager
+from nbclient import NotebookClient
+
+from tests.commands import run_python
+from tests.framework.test_experiments import NOTEBOOK, _write_run, read_table
+from vo.collect import (
+    SeedStats,
+    difference_sentence,
+    find_reference,
+    find_runs,
+    label_runs,
+    markdown,
+    merge_runs,
+    metrics_of,
+    parse_reference,
+    seed_stats,
+    t_interval,
+    t_quantile,
+)
+from vo.errors import ConfigError
+
+T2 = 4.302653  # t_{0.975, 2} from a printed table
+T_REL = {
+    "full": {1: 10.0, 2: 12.0, 3: 14.0},
+    "tracking": {1: 20.0, 2: 25.0, 3: 27.0},
+    "temp": {1: 11.0, 2: 11.0, 3: 15.0},
+    "spat": {1: 8.0, 2: 9.5, 3: 12.0, 4: 30.0},
+}
+
+
+def results(t_rel: float, rpe: bool = False) -> dict:
+    """A run's results.json: one sequence and the pooled row; r_rel = t_rel / 10, ATE 1."""
+    row = {"t_rel": t_rel, "r_rel": t_rel / 10, "ate": 1.0, "baseline_t_rel": 70.0}
+    if rpe:
+        row["rpe_trans"] = t_rel / 100
+    return {"06": dict(row), "all": dict(row)}
+
+
+@pytest.fixture
+def multirun(tmp_path: Path) -> Path:
+    job = 0
+    for variant, seeds in T_REL.items():
+        for seed, value in seeds.items():
+            overrides = [f"variant={variant}", "+experiment=ablation_suite", f"seed={seed}"]
+            _write_run(tmp_path / "sweep" / str(job), overrides, results(value))
+            job += 1
+    return tmp_path / "sweep"
+
+
+def columns(folder: Path, reference: str | None = None) -> tuple[list, SeedStats]:
+    runs = merge_runs(find_runs([folder]), ["seed"])
+    label_runs(runs)
+    stats = seed_stats(runs, ["seed"], reference)
+    assert stats is not None
+    return runs, stats
+
+
+def test_t_quantile_against_printed_tables() -> None:
+    assert t_quantile(2) == pytest.approx(12.706205, abs=1e-6)
+    assert t_quantile(3) == pytest.approx(T2, abs=1e-6)
+    assert t_quantile(5) == pytest.approx(2.776445, abs=1e-6)
+    with pytest.raises(ValueError, match="n >= 2"):
+        t_quantile(1)
+
+
+def test_t_interval_by_hand() -> None:
+    interval = t_interval([10.0, 12.0, None, 14.0, math.nan])  # undefined values left out
+    assert interval is not None
+    assert (interval.mean, interval.n, interval.sd) == (12.0, 3, 2.0)
+    assert interval.low == pytest.approx(12 - 4.968275, abs=1e-5)
+    assert interval.high == pytest.approx(12 + 4.968275, abs=1e-5)
+    assert interval.significant  # excludes 0
+    one = t_interval([5.0])
+    assert one is not None and (one.n, one.low, one.high, one.significant) == (1, None, None, False)
+    assert t_interval([None]) is None
+
+
+def test_paired_differences_by_hand(multirun: Path) -> None:
+    runs, stats = columns(multirun)
+    assert [r.label for r in runs] == [f"variant={v}" for v in T_REL]
+    assert stats.reference_name == "variant=full"
+    assert sorted(stats.comparisons) == [1, 2, 3]  # every column but the reference
+    expected = {  # index: (mean, half-width, significant)
+        1: (12.0, T2, True),
+        2: (1 / 3, 2.868435, False),
+        3: (-13 / 6, 0.717109, True),
+    }
+    for i, (mean, half, significant) in expected.items():
+        diff = stats.comparisons[i].difference("t_rel")
+        assert diff is not None and diff.n == 3
+        assert diff.mean == pytest.approx(mean, abs=1e-12)
+        assert diff.low == pytest.approx(mean - half, abs=1e-5)
+        assert diff.high == pytest.approx(mean + half, abs=1e-5)
+        assert diff.significant is significant
+        # The sequence row has the same values, r_rel is t_rel / 10, ATE never differs.
+        assert stats.comparisons[i].difference("t_rel", "06").mean == pytest.approx(mean)
+        assert stats.comparisons[i].difference("r_rel").mean == pytest.approx(mean / 10)
+        ate = stats.comparisons[i].difference("ate")
+        assert (ate.mean, ate.sd, ate.significant) == (0.0, 0.0, False)
+    # spat's seed 4 has no full run: named and left out.
+    assert stats.warnings == [
+        "variant=spat: seed=4 has no run of variant=full: left out of the paired differences"
+    ]
+
+
+def test_markdown_says_which_differences_are_significant(multirun: Path) -> None:
+    runs, stats = columns(multirun)
+    text = markdown(runs, stats)
+    assert text.startswith(markdown(runs))  # the tables, then the section
+    lines = text.splitlines()
+    ci = [line for line in lines if line.startswith("95% CI")]
+    assert len(ci) == 3 * 3  # three columns x three metrics
+    assert (
+        "95% CI t_rel (%): variant=tracking is worse than variant=full by +12.000 t_rel points, "
+        "95% CI [7.697, 16.303] over 3 paired seeds: significant."
+    ) in lines
+    assert (
+        "95% CI t_rel (%): variant=temp minus variant=full is +0.333 t_rel points, 95% CI "
+        "[-2.535, 3.202] over 3 paired seeds: not significant (the interval includes 0)."
+    ) in lines
+    assert (
+        "95% CI t_rel (%): variant=spat is better than variant=full by -2.167 t_rel points, "
+        "95% CI [-2.884, -1.450] over 3 paired seeds: significant."
+    ) in lines
+    assert (
+        "95% CI r_rel (deg/100 m): variant=tracking is worse than variant=full by +1.200 "
+        "deg/100 m, 95% CI [0.770, 1.630] over 3 paired seeds: significant."
+    ) in lines
+    # Means with their intervals: full 12 ± 4.968; spat over its four runs.
+    assert "| variant=full | 3 | 12.000 [7.032, 16.968] | 1.200 [0.703, 1.697] |" in text
+    spat = statistics_of([8.0, 9.5, 12.0, 30.0])
+    assert f"| variant=spat | 4 | 14.875 [{spat[0]:.3f}, {spat[1]:.3f}]" in text
+    assert "Note: variant=spat: seed=4 has no run of variant=full" in text
+
+
+def statistics_of(values: list[float]) -> tuple[float, float]:
+    """The 95% interval by the formula, with scipy's t for n = 4 (checked against 3.182446)."""
+    n = len(values)
+    mean = sum(values) / n
+    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
+    assert t_quantile(n) == pytest.approx(3.182446, abs=1e-6)
+    half = 3.182446 * sd / math.sqrt(n)
+    return mean - half, mean + half
+
+
+@pytest.mark.slow
+def test_cli_writes_the_numbers_warns_and_plots(multirun: Path) -> None:
+    proc = run_python(["tools/collect_results.py", multirun, "--mean-over", "seed"])
+    assert proc.returncode == 0, proc.stderr
+    assert (
+        "warning: variant=spat: seed=4 has no run of variant=full: left out of the paired "
+        "differences"
+    ) in proc.stderr
+    assert "95% CI t_rel (%): variant=tracking is worse than variant=full" in proc.stdout
+    assert "(13 runs in 4 columns)" in proc.stdout
+    table = read_table(multirun / "results.csv")
+    pooled = table[("t_rel", "all (pooled)")]
+    assert float(pooled["variant=full"]) == 12.0
+    assert float(pooled["variant=full sd"]) == 2.0
+    assert int(pooled["variant=full n"]) == 3
+    assert float(pooled["variant=full ci95 low"]) == pytest.approx(12 - 4.968275, abs=1e-5)
+    name = "variant=tracking - variant=full"
+    assert float(pooled[name]) == 12.0 and int(pooled[f"{name} n"]) == 3
+    assert float(pooled[f"{name} ci95 low"]) == pytest.approx(12 - T2, abs=1e-5)
+    assert float(pooled[f"{name} ci95 high"]) == pytest.approx(12 + T2, abs=1e-5)
+    assert float(table[("t_rel", "06")][name]) == 12.0
+    assert (multirun / "ci95.png").is_file() and (multirun / "error_by_run.png").is_file()
+    assert "95% CI" in (multirun / "results.md").read_text()
+    proc = run_python(
+        ["tools/collect_results.py", multirun, "--mean-over", "seed", "--reference", "ful"]
+    )
+    assert proc.returncode == 2 and "no column has the override variant=ful" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_reference_is_selectable(multirun: Path) -> None:
+    _, stats = columns(multirun, "variant=temp")
+    assert stats.reference_name == "variant=temp"
+    assert sorted(stats.comparisons) == [0, 1, 3]
+    # full minus temp is the negative of temp minus full.
+    assert stats.comparisons[0].difference("t_rel").mean == pytest.approx(-1 / 3)
+    assert parse_reference("full") == ("variant", "full")
+    assert parse_reference("+data.seq_len=5") == ("data.seq_len", "5")
+    with pytest.raises(ConfigError, match="expected KEY=VALUE"):
+        parse_reference("variant=")
+    with pytest.raises(ConfigError, match="no column has the override variant=ful"):
+        columns(multirun, "variant=ful")
+
+
+def test_default_reference_absent_is_a_note(tmp_path: Path) -> None:
+    for job, (variant, seed) in enumerate([("temp", 1), ("temp", 2), ("spat", 1)]):
+        _write_run(tmp_path / str(job), [f"variant={variant}", f"seed={seed}"], results(1.0))
+    runs, stats = columns(tmp_path)
+    assert stats.comparisons == {}
+    assert stats.warnings == [
+        "no column has the override variant=full: no paired differences (choose the "
+        "reference with --reference KEY=VALUE)"
+    ]
+    assert "Note: no column has the override variant=full" in markdown(runs, stats)
+
+
+def test_grid_pairs_each_column_with_the_reference_of_its_other_overrides(tmp_path: Path) -> None:
+    job = 0
+    for length in (5, 7):
+        for variant in ("full", "temp"):
+            for seed in (1, 2):
+                overrides = [f"variant={variant}", f"data.seq_len={length}", f"seed={seed}"]
+                value = length + (seed if variant == "temp" else 0)
+                _write_run(tmp_path / str(job), overrides, results(float(value)))
+                job += 1
+    runs, stats = columns(tmp_path)
+    labels = [r.label for r in runs]
+    for i, comparison in stats.comparisons.items():
+        length = labels[i].split("data.seq_len=")[1]
+        assert comparison.reference.label == f"variant=full data.seq_len={length}"
+        assert comparison.difference("t_rel").mean == pytest.approx(1.5)  # seeds 1, 2
+    assert find_reference(runs[0], runs, ("variant", "full")) is None  # itself
+
+
+def test_seeds_pair_by_the_config_when_not_overridden(tmp_path: Path) -> None:
+    # Suite 1 ran with the config's seed (42, no override), suite 2 with seed=43.
+    for suite, seed in (("a", None), ("b", 43)):
+        for job, (variant, value) in enumerate([("full", 10.0), ("temp", 13.0)]):
+            folder = tmp_path / suite / str(job)
+            overrides = [f"variant={variant}"] + ([f"seed={seed}"] if seed else [])
+            _write_run(folder, overrides, results(value + (seed or 0) / 100))
+            (folder / "config.yaml").write_text(yaml.safe_dump({"seed": seed or 42}))
+    _, stats = columns(tmp_path)
+    (comparison,) = stats.comparisons.values()
+    assert sorted(seed for seed, _, _ in comparison.pairs) == [("42",), ("43",)]
+    assert comparison.difference("t_rel").mean == pytest.approx(3.0)
+    assert stats.warnings == []
+
+
+def test_two_runs_with_one_seed_are_ambiguous(multirun: Path) -> None:
+    _write_run(
+        multirun / "99", ["variant=full", "+experiment=ablation_suite", "seed=1"], results(0.0)
+    )
+    _, stats = columns(multirun)
+    assert any("2 runs have seed=1" in w and "ambiguous" in w for w in stats.warnings)
+    assert stats.comparisons[1].difference("t_rel").n == 2  # seeds 2 and 3
+
+
+def test_without_merged_columns_nothing_changes(tmp_path: Path) -> None:
+    for job, variant in enumerate(["full", "temp"]):
+        _write_run(tmp_path / str(job), [f"variant={variant}"], results(1.0))
+    runs = merge_runs(find_runs([tmp_path]), ["seed"])
+    label_runs(runs)
+    assert seed_stats(runs, ["seed"]) is None
+    assert seed_stats(runs, []) is None
+    assert "95% CI" not in markdown(runs)
+
+
+def test_translational_rpe_is_tabulated_when_present(tmp_path: Path) -> None:
+    for job, (variant, seed, value) in enumerate(
+        [("full", 1, 10.0), ("full", 2, 12.0), ("tracking", 1, 20.0), ("tracking", 2, 25.0)]
+    ):
+        _write_run(
+            tmp_path / str(job), [f"variant={variant}", f"seed={seed}"], results(value, True)
+        )
+    runs, stats = columns(tmp_path)
+    assert list(metrics_of(runs)) == ["t_rel", "r_rel", "ate", "rpe_trans"]
+    text = markdown(runs, stats)
+    assert "## RPE trans (m/s)" in text
+    line = difference_sentence(stats.comparisons[1], "rpe_trans", "RPE trans (m/s)")
+    # Differences 0.10 and 0.13: mean 0.115, sd 0.03 / sqrt(2), t_{0.975,1} = 12.706205.
+    half = 12.706205 * 0.03 / math.sqrt(2) / math.sqrt(2)
+    assert line == (
+        f"95% CI RPE trans (m/s): variant=tracking minus variant=full is +0.115 m/s, 95% CI "
+        f"[{0.115 - half:.3f}, {0.115 + half:.3f}] over 2 paired seeds: not significant "
+        "(the interval includes 0)."
+    )
+    assert line in text.splitlines()
+
+
+@pytest.mark.slow
+def test_notebook_shows_the_intervals(
+    multirun: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spec = tmp_path / "kernels" / "vo-venv"
+    spec.mkdir(parents=True)
+    argv = [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"]
+    (spec / "kernel.json").write_text(
+        json.dumps({"argv": argv, "display_name": "vo venv", "language": "python"})
+    )
+    manager = KernelManager(
+        kernel_name="vo-venv",
+        kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(spec.parent)]),
+    )
+    monkeypatch.setenv("VO_MULTIRUN", str(multirun))
+    notebook = nbformat.read(NOTEBOOK, as_version=4)
+    NotebookClient(
+        notebook, km=manager, timeout=120, resources={"metadata": {"path": str(NOTEBOOK.parent)}}
+    ).execute()
+    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    text = "".join(o.get("text", "") for o in outputs)
+    assert f"{multirun}: 13 runs in 4 columns" in text
+    assert "warning: variant=spat: seed=4 has no run of variant=full" in text
+    runs, stats = columns(multirun)
+    tables = [o.data["text/markdown"] for o in outputs if "text/markdown" in o.get("data", {})]
+    assert tables == [markdown(runs, stats)]
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert len(images) == 2  # no trajectories in the fixture: the error plot and ci95
