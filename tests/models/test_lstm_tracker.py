@@ -181,3 +181,11 @@ def test_variant_deepvo_trains_validates_and_reloads(tmp_path: Path) -> None:
     module = load_module(run_dir / "checkpoints" / "last.ckpt")
     assert module.cfg["variant"] == "deepvo"
     assert type(module.net.tracker) is LSTMTracker and module.net.refiner is None
+
+
+def test_lstm_tracker_with_a_memory_is_a_clear_config_error() -> None:
+    cfg = compose_model(["model/tracker=lstm", "model/memory=parallax"])
+    with pytest.raises(
+        ConfigError, match=r"model\.tracker\.name='lstm' gives vector outputs.*memory=none"
+    ):
+        build_network(cfg)

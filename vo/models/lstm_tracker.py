@@ -105,6 +105,9 @@ class LSTMTracker(nn.Module):
             raise ConfigError(f"lstm tracker dropout={dropout!r}: expected a number in [0, 1)")
         self.in_channels = in_channels
         self.out_channels = hidden
+        # Outputs are vectors (h = w = 1), not maps aligned with the encoder's: the memory and
+        # the refiner's attention over them cannot be built on this tracker (build_network).
+        self.spatial = False
         self.lstm = nn.LSTM(
             in_channels * self.feature_size[0] * self.feature_size[1],
             hidden,

@@ -482,6 +482,12 @@ def build_network(model_cfg: Mapping[str, Any] | DictConfig) -> BeyondTrackingNe
             "memory policy %r: tracking only, no attention or refiner built", cfg["memory"]["name"]
         )
         return BeyondTrackingNet(encoder, tracker, policy)
+    if not getattr(tracker, "spatial", True):
+        raise ConfigError(
+            f"model.tracker.name={cfg['tracker']['name']!r} gives vector outputs, but memory "
+            f"{cfg['memory']['name']!r} needs tracker feature maps for the refiner's attention; "
+            "use model/memory=none with it (variant=deepvo) or a convolutional tracker"
+        )
     attention = ATTENTIONS.build(_section(cfg, "attention"))
     refiner = _build_refiner(_section(cfg, "refiner"), tracker.out_channels, encoder.out_channels)
     return BeyondTrackingNet(encoder, tracker, policy, attention, refiner)
