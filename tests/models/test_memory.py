@@ -167,3 +167,28 @@ def test_none_policy_has_no_slots() -> None:
 def test_bad_memory_configs_are_clear_errors(cfg: dict, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         MEMORY_POLICIES.build(cfg)
+
+
+def test_build_runs_the_policy_over_the_whole_window_in_order() -> None:
+    # The window scope's buffer: parallax over the same hand-computed motions as above, in
+    # one call; it equals stepping the policy, decisions and buffer alike.
+    policy = MEMORY_POLICIES.build(
+        {"name": "parallax", "theta_rot": 1.0, "theta_trans": 0.5, "slots": 3, "scope": "window"}
+    )
+    motion = increments((0.2, 0.0), (0.6, 0.0))
+    stepped, stepped_memory = run_policy(policy, motion)
+    feature = torch.zeros(2, C, H, W, dtype=torch.float64)
+    poses = torch.stack(
+        [torch.linalg.matrix_power(vec_to_pose(motion[:, 0]), k + 1) for k in range(5)], 1
+    )
+    features = torch.arange(5, dtype=torch.float64).view(1, 5, 1, 1, 1).expand(2, 5, C, H, W)
+    memory, stores = policy.build(empty_memory(feature, 3), features, poses)
+    # Item 0 moves 0.2 m a step: stores at 0 (first), 3 (0.6 m since 0); item 1 every step,
+    # FIFO keeps the newest three.
+    assert stores.tolist() == stepped == [
+        [True, False, False, True, False],
+        [True, True, True, True, True],
+    ]
+    assert stored_steps(memory, 0) == [0, 3] and stored_steps(memory, 1) == [2, 3, 4]
+    assert torch.equal(memory.mask, stepped_memory.mask)
+    assert torch.equal(memory.slots, stepped_memory.slots)
