@@ -52,7 +52,7 @@ from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
 from vo.data.images import normalise, to_unit
 from vo.data.windows import WindowDataset
-from vo.errors import ConfigError
+from vo.errors import ConfigError, reports_errors
 from vo.files import atomic_write_text
 from vo.metrics import (
     ALIGNMENTS,
@@ -539,6 +539,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
 
 @hydra.main(version_base="1.3", config_path="pkg://vo.conf", config_name="eval")
+@reports_errors
 def main(cfg: DictConfig) -> None:
     """Hydra entry point."""
     evaluate(cfg)

@@ -36,10 +36,12 @@ class Registry(Generic[T]):
         kind: what the plugins are, used in messages (``"encoder"``).
         modules: modules that register this kind's plugins on import; imported on first
             lookup so that ``Registry.build`` works without the caller importing them.
+        plural: ``kind`` in the plural where adding an ``s`` is wrong (``"memory policies"``).
     """
 
-    def __init__(self, kind: str, modules: tuple[str, ...] = ()) -> None:
+    def __init__(self, kind: str, modules: tuple[str, ...] = (), plural: str | None = None) -> None:
         self.kind = kind
+        self.plural = plural or f"{kind}s"
         self._modules = modules
         self._plugins: dict[str, Plugin] = {}
         self._loaded = False
@@ -81,7 +83,7 @@ class Registry(Generic[T]):
             close = difflib.get_close_matches(str(name), list(self._plugins), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ConfigError(
-                f"unknown {self.kind} {name!r}. Registered {self.kind}s: "
+                f"unknown {self.kind} {name!r}. Registered {self.plural}: "
                 f"{', '.join(self.names())}.{hint}"
             )
         return self._plugins[name]
@@ -107,9 +109,11 @@ class Registry(Generic[T]):
 
 ENCODERS: Registry[Any] = Registry("encoder", ("vo.models.encoders",))
 TRACKERS: Registry[Any] = Registry("tracker", ("vo.models.tracker",))
-MEMORY_POLICIES: Registry[Any] = Registry("memory policy", ("vo.models.memory",))
+MEMORY_POLICIES: Registry[Any] = Registry(
+    "memory policy", ("vo.models.memory",), plural="memory policies"
+)
 ATTENTIONS: Registry[Any] = Registry("attention", ("vo.models.attention",))
-LOSSES: Registry[Any] = Registry("loss", ("vo.losses",))
+LOSSES: Registry[Any] = Registry("loss", ("vo.losses",), plural="losses")
 DATASETS: Registry[Any] = Registry("dataset", ("vo.data.datasets",))
 
 REGISTRIES: dict[str, Registry[Any]] = {

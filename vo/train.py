@@ -26,7 +26,7 @@ from vo.callbacks import build_callbacks, build_loggers
 from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
 from vo.data.sampling import LoaderPositionCallback
-from vo.errors import ConfigError
+from vo.errors import ConfigError, reports_errors
 from vo.files import atomic_write_text
 from vo.module import VOModule
 from vo.posefile import write_kitti_poses
@@ -134,6 +134,7 @@ def _finite(results: dict[str, Any]) -> dict[str, Any]:
 
 
 @hydra.main(version_base="1.3", config_path="pkg://vo.conf", config_name="train")
+@reports_errors
 def main(cfg: DictConfig) -> float | None:
     """Hydra entry point; returns the pooled validation t_rel for sweepers."""
     results = train(cfg)

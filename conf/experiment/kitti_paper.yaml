@@ -1,10 +1,12 @@
 # @package _global_
 # The paper's KITTI setting (Section 4.1): 11-frame windows of 1280x384 left colour images,
 # sequences 00, 02, 08, 09 for training and 03-07, 10 for testing, full-width FlowNetS
-# (pretrained on FlyingChairs: pass model.encoder.pretrained=/path/to/flownets.pth.tar),
+# (pretrained on FlyingChairs: model.encoder.pretrained=/path/to/flownets.pth.tar is required,
+# or model.encoder.pretrained=scratch), no gradient clipping,
 # Adam (0.9, 0.99), weight decay 4e-4, lr 1e-4 halved every 60k steps, batch 4, 150k steps.
 # Add trainer=gpu for bf16 on a GPU (the default trainer picks the GPU in fp32).
-# python -m vo.train +experiment=kitti_paper data.root=/data/kitti/odometry/dataset
+# python -m vo.train +experiment=kitti_paper data.root=/data/kitti/odometry/dataset \
+#   model.encoder.pretrained=/data/flownets.pth.tar
 defaults:
   - override /data: kitti
 experiment: kitti_paper
@@ -19,6 +21,10 @@ model:
     # The paper keeps FlowNet's own layers (no BatchNorm), as in FlowNetPytorch's
     # `flownets` checkpoint; use true with a `flownets_bn` checkpoint.
     batch_norm: false
+    # Required (??? stops the run before anything is built, naming this key): the paper's
+    # encoder is FlowNetS pretrained on FlyingChairs. Pass the checkpoint, or `scratch` to
+    # train from random (MSRA) init on purpose.
+    pretrained: ???
 optim:
   lr: 1.0e-4
   step_size: 60000
@@ -26,6 +32,8 @@ optim:
 trainer:
   max_steps: 150000
   val_check_interval: 5000
+  # The paper clips no gradients (the default trainer clips the norm at 1.0).
+  gradient_clip_val: null
 callbacks:
   checkpoint:
     every_n_train_steps: 1000

@@ -2,9 +2,11 @@
 # The paper's TUM RGB-D setting (Section 4.1 and the supplementary material): 11-frame
 # windows, k = 1, memory thresholds 0.01 rad / 0.01 m (set by data=tum), the 19 training
 # and 10 test sequences of the supplementary tables (data.train_sequences / test_sequences
-# in conf/data/tum.yaml), full-width FlowNetS, the same optimiser schedule as KITTI.
+# in conf/data/tum.yaml), full-width FlowNetS (pretrained: required, as in kitti_paper), the
+# same optimiser schedule as KITTI, no gradient clipping.
 # Add trainer=gpu for bf16 on a GPU (the default trainer picks the GPU in fp32).
-# python -m vo.train +experiment=tum_paper data.root=/data/tum
+# python -m vo.train +experiment=tum_paper data.root=/data/tum \
+#   model.encoder.pretrained=/data/flownets.pth.tar
 defaults:
   - override /data: tum
 experiment: tum_paper
@@ -17,6 +19,10 @@ model:
     # The paper keeps FlowNet's own layers (no BatchNorm), as in FlowNetPytorch's
     # `flownets` checkpoint; use true with a `flownets_bn` checkpoint.
     batch_norm: false
+    # Required (??? stops the run before anything is built, naming this key): the paper's
+    # encoder is FlowNetS pretrained on FlyingChairs. Pass the checkpoint, or `scratch` to
+    # train from random (MSRA) init on purpose.
+    pretrained: ???
 optim:
   lr: 1.0e-4
   step_size: 60000
@@ -24,6 +30,8 @@ optim:
 trainer:
   max_steps: 150000
   val_check_interval: 5000
+  # The paper clips no gradients (the default trainer clips the norm at 1.0).
+  gradient_clip_val: null
 callbacks:
   checkpoint:
     every_n_train_steps: 1000

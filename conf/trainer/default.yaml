@@ -15,7 +15,9 @@ val_check_interval: 500
 check_val_every_n_epoch: null
 # Log training scalars every this many steps.
 log_every_n_steps: 10
-# 32-true, bf16-mixed (GPU), 16-mixed ...
+# 32-true, bf16-mixed (GPU), 16-mixed ... or bf16-auto: bf16-mixed on an accelerator and on
+# a CPU with AMX-bf16 or AVX512-BF16 (Linux /proc/cpuinfo flags), else 32-true; the log says
+# which and why, and the run's config.yaml stores the choice (vo.config.select_precision).
 precision: 32-true
 # Clip the global gradient norm (0 or null disables).
 gradient_clip_val: 1.0

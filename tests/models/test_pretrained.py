@@ -144,7 +144,9 @@ def test_shape_mismatch_names_key_and_shapes(tmp_path: Path, plain_state, plain_
 
 
 def test_width_other_than_one_with_pretrained_is_an_error(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match=r"width=0\.25; set width: 1\.0 or pretrained: null"):
+    with pytest.raises(
+        ConfigError, match=r"width=0\.25; set width: 1\.0, or pretrained: scratch or null"
+    ):
         ENCODERS.build({"name": "flownets", "width": 0.25, "pretrained": str(tmp_path / "x.pth")})
 
 

@@ -8,14 +8,17 @@ FlowNet takes them) to ``(N, C, h, w)`` and exposes ``out_channels`` (``C``) and
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
 from vo.models.init import init_conv
-from vo.models.pretrained import load_flownets
+from vo.models.pretrained import SCRATCH, checkpoint_file, load_flownets
 from vo.registry import ENCODERS
+
+log = logging.getLogger(__name__)
 
 FLOWNETS_LAYERS: tuple[tuple[str, int, int, int, int], ...] = (
     # name, in channels, out channels, kernel, stride: FlowNetS conv1..conv6 (9 layers).
@@ -68,7 +71,8 @@ class FlowNetSEncoder(nn.Module):
         width: channel multiplier (1.0 is FlowNetS; 0.125 the small CPU default).
         batch_norm: BatchNorm after every conv (FlowNetPytorch ``flownets_bn``).
         pretrained: a FlowNetS checkpoint to load (see `vo.models.pretrained`); needs
-            ``width == 1`` and the checkpoint's BatchNorm setting.
+            ``width == 1`` and the checkpoint's BatchNorm setting. None or ``"scratch"``
+            (`vo.models.pretrained.SCRATCH`, chosen explicitly): random MSRA init.
     """
 
     stride = 64
@@ -79,10 +83,11 @@ class FlowNetSEncoder(nn.Module):
         super().__init__()
         if not isinstance(width, int | float) or isinstance(width, bool) or width <= 0:
             raise ConfigError(f"encoder 'flownets': width={width!r} must be a positive number")
-        if pretrained is not None and width != 1.0:
+        checkpoint = checkpoint_file(pretrained)
+        if checkpoint is not None and width != 1.0:
             raise ConfigError(
                 f"encoder 'flownets': pretrained={str(pretrained)!r} holds full-width FlowNetS "
-                f"weights but width={width}; set width: 1.0 or pretrained: null"
+                f"weights but width={width}; set width: 1.0, or pretrained: {SCRATCH} or null"
             )
         self.width = float(width)
         self.batch_norm = bool(batch_norm)
@@ -92,8 +97,10 @@ class FlowNetSEncoder(nn.Module):
             self.add_module(name, block)
         self.out_channels = scaled(FLOWNETS_LAYERS[-1][2], width)
         self.apply(init_conv)
-        if pretrained is not None:
-            load_flownets(self, pretrained)
+        if checkpoint is not None:
+            load_flownets(self, checkpoint)
+        elif pretrained == SCRATCH:
+            log.info("encoder 'flownets': pretrained=%s: random (MSRA) init, as asked", SCRATCH)
 
     def forward(self, pairs: Tensor) -> Tensor:
         """Encode frame pairs.

@@ -16,7 +16,8 @@ A ``module.`` prefix (saved from ``DataParallel``) is stripped. Decoder keys (``
 ``predict_flow*``, ``conv6_1``, ...) are ignored and counted in the log. Every key of the
 encoder must load: a missing conv or BatchNorm tensor (except BatchNorm's
 ``num_batches_tracked``, which checkpoints from torch < 0.4.1 lack) or a shape mismatch is
-an error, never a silent partial load.
+an error, never a silent partial load. ``pretrained: scratch`` (`SCRATCH`) names no file:
+random init, said explicitly.
 """
 
 from __future__ import annotations
@@ -38,6 +39,18 @@ FLOWNETPYTORCH_ARCHS = ("flownets", "flownets_bn")
 
 MODULE_PREFIX = "module."
 """Prefix that ``nn.DataParallel`` adds to every key."""
+
+SCRATCH = "scratch"
+"""``pretrained`` value meaning random (MSRA) init, chosen on purpose: the paper experiments
+require a value, so that a run never starts from scratch by omission. A checkpoint file named
+``scratch`` is ``./scratch``."""
+
+
+def checkpoint_file(pretrained: str | Path | None) -> Path | None:
+    """The checkpoint file a ``pretrained`` value names: None for null and `SCRATCH`."""
+    if pretrained is None or (isinstance(pretrained, str) and pretrained == SCRATCH):
+        return None
+    return Path(pretrained)
 
 
 def read_flownets_checkpoint(path: str | Path) -> tuple[dict[str, Tensor], str]:

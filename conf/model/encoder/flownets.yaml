@@ -8,5 +8,6 @@ width: 1.0
 # checkpoint (flownets and NVIDIA FlowNet2-S have none).
 batch_norm: true
 # Path of a FlowNetS checkpoint (FlowNetPytorch flownets/flownets_bn .pth.tar or NVIDIA
-# FlowNet2-S); every conv layer must load or the run stops. null = MSRA init.
+# FlowNet2-S); every conv layer must load or the run stops. null = MSRA init; `scratch` =
+# MSRA init chosen on purpose (the paper experiments set ??? here, so a value is required).
 pretrained: null
