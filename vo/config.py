@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import InterpolationResolutionError, MissingMandatoryValue
 
 from vo.errors import ConfigError
@@ -80,7 +80,7 @@ def to_plain(cfg: DictConfig | Mapping[str, Any]) -> dict[str, Any]:
             interpolation does not resolve.
     """
     if isinstance(cfg, DictConfig):
-        missing = sorted(OmegaConf.missing_keys(cfg))
+        missing = missing_keys(cfg)
         if missing:
             hints = [_MISSING_HINTS.get(key, f"{key}=VALUE") for key in missing]
             verb = (
@@ -100,6 +100,24 @@ def to_plain(cfg: DictConfig | Mapping[str, Any]) -> dict[str, Any]:
     if isinstance(plain.get("trainer"), dict):
         resolve_machine(plain)  # type: ignore[arg-type]
     return plain  # type: ignore[return-value]
+
+
+def missing_keys(cfg: DictConfig | ListConfig) -> list[str]:
+    """The full keys of every value left ``???`` under ``cfg``, in config order.
+
+    Interpolations are not resolved (OmegaConf's own ``missing_keys`` resolves them, which
+    fails on ``${hydra:...}`` outside a Hydra run), so nodes they point to are not entered.
+    """
+    found: list[str] = []
+    keys = cfg.keys() if isinstance(cfg, DictConfig) else range(len(cfg))
+    for key in keys:
+        if OmegaConf.is_missing(cfg, key):
+            found.append(cfg._get_full_key(key))  # as OmegaConf's missing_keys names them
+        elif not OmegaConf.is_interpolation(cfg, key):
+            child = cfg[key]  # no interpolation: nothing is resolved
+            if isinstance(child, DictConfig | ListConfig):
+                found.extend(missing_keys(child))
+    return found
 
 
 def training_on_cpu(trainer: Mapping[str, Any]) -> bool:
@@ -333,7 +351,6 @@ FIELDS: tuple[Field, ...] = (
     Field("trainer.check_val_every_n_epoch", int, 1, why="epochs", null="validate by steps"),
     Field("trainer.num_sanity_val_steps", int, -1, why="-1 runs every batch, 0 none"),
     Field("trainer.gradient_clip_val", float, 0, why="a gradient norm", null="no clipping"),
-    Field("trainer.accumulate_grad_batches", int, 1, why="batches per step", optional=True),
     Field("trainer.enable_progress_bar", bool, optional=True),
     Field("trainer.use_distributed_sampler", bool, optional=True),
     Field("trainer.sync_batchnorm", bool, optional=True),

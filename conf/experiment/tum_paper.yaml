@@ -9,20 +9,17 @@
 #   model.encoder.pretrained=/data/flownets.pth.tar
 defaults:
   - override /data: tum
+  # The paper's FlowNetS: full width, no BatchNorm, `pretrained` required (a checkpoint, or
+  # `scratch` for random init on purpose); without it the run stops naming the key.
+  - override /model/encoder: flownets_paper
 experiment: tum_paper
 data:
   seq_len: 11
   batch_size: 4
 model:
   encoder:
+    # Full width again: conf/train.yaml's CPU default (0.125) is merged after the group.
     width: 1.0
-    # The paper keeps FlowNet's own layers (no BatchNorm), as in FlowNetPytorch's
-    # `flownets` checkpoint; use true with a `flownets_bn` checkpoint.
-    batch_norm: false
-    # Required (??? stops the run before anything is built, naming this key): the paper's
-    # encoder is FlowNetS pretrained on FlyingChairs. Pass the checkpoint, or `scratch` to
-    # train from random (MSRA) init on purpose.
-    pretrained: ???
 optim:
   lr: 1.0e-4
   step_size: 60000
