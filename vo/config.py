@@ -195,7 +195,7 @@ def cpu_cost_warning(cfg: Mapping[str, Any]) -> str | None:
 
     smoke = CPU_SMOKE
     if encoder.get("pretrained") not in (None, SCRATCH):
-        smoke += " model.encoder.pretrained=scratch"
+        smoke += f" model.encoder.pretrained={SCRATCH}"
     return (
         f"training on the CPU at {width}x{data.get('height')} (data.width x data.height), "
         f"encoder width {enc_width}, batch {data.get('batch_size')} of {data.get('seq_len')} "

@@ -8,7 +8,6 @@ import functools
 import os
 import re
 import sys
-import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO, TypeVar
@@ -100,6 +99,8 @@ def report_error(err: BaseException, stream: TextIO | None = None) -> int:
     """
     stream = sys.stderr if stream is None else stream
     if verbose():
+        import traceback  # here: the metrics CLI imports this module and starts fast
+
         traceback.print_exception(type(err), err, err.__traceback__, file=stream)
     print(f"error: {summary(err)} {HINT}", file=stream, flush=True)
     return EXIT_BAD_INPUT
