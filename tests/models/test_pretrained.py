@@ -10,7 +10,7 @@ import torch
 
 from vo.errors import ConfigError, DataError
 from vo.models.encoders import FlowNetSEncoder
-from vo.models.pretrained import load_flownets, read_flownets_checkpoint
+from vo.models.pretrained import SCRATCH, checkpoint_file, load_flownets, read_flownets_checkpoint
 from vo.registry import ENCODERS
 
 
@@ -163,3 +163,12 @@ def test_unreadable_or_unsafe_files(tmp_path: Path) -> None:
     listed = save(tmp_path / "list.pth", [torch.zeros(1)])
     with pytest.raises(DataError, match="expected a FlowNetS checkpoint"):
         read_flownets_checkpoint(listed)
+
+
+def test_scratch_is_random_init_and_an_unset_value_is_named() -> None:
+    assert checkpoint_file(None) is None and checkpoint_file(SCRATCH) is None
+    assert checkpoint_file("./scratch") == Path("scratch")  # a file of that name
+    with pytest.raises(ConfigError, match=r"model\.encoder\.pretrained is not set \(\?\?\?\)"):
+        ENCODERS.build({"name": "flownets", "width": 1.0, "pretrained": "???"})
+    small = ENCODERS.build({"name": "flownets", "width": 0.0625, "pretrained": SCRATCH})
+    assert small.out_channels == 64  # no full-width requirement without weights

@@ -30,7 +30,7 @@ from pathlib import Path
 import torch
 from torch import Tensor, nn
 
-from vo.errors import DataError
+from vo.errors import ConfigError, DataError
 
 log = logging.getLogger(__name__)
 
@@ -46,10 +46,24 @@ require a value, so that a run never starts from scratch by omission. A checkpoi
 ``scratch`` is ``./scratch``."""
 
 
+MISSING = "???"
+"""OmegaConf's mandatory value, as a config resolved without ``throw_on_missing`` holds it."""
+
+
 def checkpoint_file(pretrained: str | Path | None) -> Path | None:
-    """The checkpoint file a ``pretrained`` value names: None for null and `SCRATCH`."""
+    """The checkpoint file a ``pretrained`` value names: None for null and `SCRATCH`.
+
+    Raises:
+        ConfigError: ``pretrained`` is still ``???`` (a paper experiment's encoder resolved
+            without `vo.config.to_plain`, which names the key itself).
+    """
     if pretrained is None or (isinstance(pretrained, str) and pretrained == SCRATCH):
         return None
+    if isinstance(pretrained, str) and pretrained == MISSING:
+        raise ConfigError(
+            "model.encoder.pretrained is not set (???): pass a FlowNetS checkpoint, or "
+            f"{SCRATCH} for random (MSRA) init"
+        )
     return Path(pretrained)
 
 
