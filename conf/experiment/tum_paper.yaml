@@ -2,21 +2,24 @@
 # The paper's TUM RGB-D setting (Section 4.1 and the supplementary material): 11-frame
 # windows, k = 1, memory thresholds 0.01 rad / 0.01 m (set by data=tum), the 19 training
 # and 10 test sequences of the supplementary tables (data.train_sequences / test_sequences
-# in conf/data/tum.yaml), full-width FlowNetS, the same optimiser schedule as KITTI.
+# in conf/data/tum.yaml), full-width FlowNetS (pretrained: required, as in kitti_paper), the
+# same optimiser schedule as KITTI, no gradient clipping.
 # Add trainer=gpu for bf16 on a GPU (the default trainer picks the GPU in fp32).
-# python -m vo.train +experiment=tum_paper data.root=/data/tum
+# python -m vo.train +experiment=tum_paper data.root=/data/tum \
+#   model.encoder.pretrained=/data/flownets.pth.tar
 defaults:
   - override /data: tum
+  # The paper's FlowNetS: full width, no BatchNorm, `pretrained` required (a checkpoint, or
+  # `scratch` for random init on purpose); without it the run stops naming the key.
+  - override /model/encoder: flownets_paper
 experiment: tum_paper
 data:
   seq_len: 11
   batch_size: 4
 model:
   encoder:
+    # Full width again: conf/train.yaml's CPU default (0.125) is merged after the group.
     width: 1.0
-    # The paper keeps FlowNet's own layers (no BatchNorm), as in FlowNetPytorch's
-    # `flownets` checkpoint; use true with a `flownets_bn` checkpoint.
-    batch_norm: false
 optim:
   lr: 1.0e-4
   step_size: 60000
@@ -24,6 +27,8 @@ optim:
 trainer:
   max_steps: 150000
   val_check_interval: 5000
+  # The paper clips no gradients (the default trainer clips the norm at 1.0).
+  gradient_clip_val: null
 callbacks:
   checkpoint:
     every_n_train_steps: 1000

@@ -281,10 +281,26 @@ EXPERIMENTS = sorted(p.stem for p in (REPO / "conf" / "experiment").glob("*.yaml
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_experiment_is_valid_on_synthetic_data(experiment: str, tmp_path: Path) -> None:
-    cfg = compose_train([f"+experiment={experiment}", "data=synthetic"], tmp_path)
+    # The paper experiments refuse to start without a pretrained encoder unless told.
+    scratch = ["model.encoder.pretrained=scratch"] if experiment.endswith("_paper") else []
+    cfg = compose_train([f"+experiment={experiment}", "data=synthetic", *scratch], tmp_path)
     validate(to_plain(cfg))
     assert cfg.data.name == "synthetic"
     assert cfg.experiment == experiment
+
+
+@pytest.mark.parametrize("paper", ["tum_paper", "kitti_paper"])
+def test_the_ablation_suite_composes_with_the_papers_settings(paper: str, tmp_path: Path) -> None:
+    # README: python -m vo.train -m +experiment=[tum_paper,ablation_suite] data.root=...
+    overrides = [f"+experiment=[{paper},ablation_suite]", "model.encoder.pretrained=scratch"]
+    for variant in ("full", "tracking", "temp", "spat"):
+        cfg = compose_train([*overrides, f"variant={variant}"], tmp_path)
+        assert cfg.data.seq_len == 11 and cfg.optim.lr == 1.0e-4 and cfg.model.encoder.width == 1.0
+        assert cfg.trainer.gradient_clip_val is None and cfg.variant == variant
+        assert cfg.model.memory.name == VARIANTS[variant][0]
+        if variant != "tracking":
+            assert cfg.model.memory.scope == "window" and cfg.model.memory.slots == 11
+    assert dict(_hydra_config(overrides).sweeper.params) == {"variant": "full,tracking,temp,spat"}
 
 
 @pytest.mark.parametrize("variant", ["tracking", "temp", "spat", "full"])
