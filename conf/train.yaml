@@ -21,9 +21,17 @@ task_name: train
 # Seed for python, numpy and torch (and dataloader workers); same seed + config = same run.
 seed: 42
 # Resume: a checkpoint path, or `last` for <run dir>/checkpoints/last.ckpt (rerun with the
-# same `hydra.run.dir=` as the interrupted run). null starts fresh.
+# same `hydra.run.dir=` as the interrupted run). null starts fresh. The checkpoint's weights
+# must fit this config's network (the error lists the model settings it was trained with).
 ckpt_path: null
-# Free-form tags attached to the run in dashboards (the experiment name is added).
+# A run folder (hydra.run.dir) that already holds a run is refused unless this run resumes
+# it (ckpt_path=last, or a checkpoint inside it); true deletes that run's outputs
+# (config.yaml, .hydra/, checkpoints/, results.json, trajectories/, logger folders) and
+# trains afresh there.
+overwrite: false
+# Free-form tags attached to the run in dashboards. The run adds the experiment and variant
+# names and `scratch` (encoder trained from random weights, model.encoder.pretrained=scratch);
+# the stored config (config.yaml, checkpoint, TensorBoard/CSV hparams) holds the full list.
 tags: []
 # Name of the experiment file in use; experiment files set it, dashboards group by it.
 experiment: default
@@ -55,3 +63,8 @@ model:
 optim:
   lr: 1.0e-3
   step_size: 600
+
+hydra:
+  # No .hydra/ written by Hydra before the run starts: it would rewrite another run's before
+  # vo.train refuses that folder. vo.train writes .hydra/ itself once the folder is its own.
+  output_subdir: null

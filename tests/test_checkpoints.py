@@ -12,7 +12,15 @@ import pytest
 import torch
 
 from tests.tiny import TINY, compose_train
-from vo.checkpoints import CheckpointError, check_state_dict, load_module, read_checkpoint
+from vo.checkpoints import (
+    CheckpointError,
+    check_resume,
+    check_state_dict,
+    config_differences,
+    load_module,
+    read_checkpoint,
+    readable_checkpoints,
+)
 from vo.config import to_plain
 from vo.errors import DataError
 from vo.module import VOModule
@@ -167,3 +175,71 @@ def test_the_encoders_pretrained_file_is_not_needed(tmp_path: Path) -> None:
     assert torch.equal(
         module.state_dict()["net.encoder.conv1.0.weight"], weights["net.encoder.conv1.0.weight"]
     )
+
+
+def _truncate(path: Path, keep: int = 200) -> None:
+    path.write_bytes(path.read_bytes()[:keep])
+
+
+def test_a_damaged_checkpoint_names_the_ones_beside_it_that_read(tmp_path: Path) -> None:
+    folder = tmp_path / "checkpoints"
+    folder.mkdir()
+    for step in (2, 4):
+        torch.save(
+            {"state_dict": {"w": torch.zeros(100)}, "global_step": step},
+            folder / f"step000000{step}.ckpt",
+        )
+    torch.save({"state_dict": {"w": torch.zeros(100)}, "global_step": 6}, folder / "last.ckpt")
+    _truncate(folder / "last.ckpt")  # what a full disk under a copy-then-move left
+    (folder / "garbage.ckpt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError) as caught:
+        read_checkpoint(folder / "last.ckpt")
+    message = str(caught.value)
+    assert message.startswith(f"{folder / 'last.ckpt'}: cannot be read as a PyTorch checkpoint")
+    listed = (
+        f"checkpoints in the same folder that read: {folder / 'step0000004.ckpt'} (step 4), "
+        f"{folder / 'step0000002.ckpt'} (step 2)"
+    )
+    assert listed in message and "garbage" not in message
+    assert f"ckpt_path={folder / 'step0000004.ckpt'}" in message
+    assert readable_checkpoints(folder) == [
+        (folder / "step0000004.ckpt", 4),
+        (folder / "step0000002.ckpt", 2),
+    ]
+    # Alone in its folder, it says so.
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    (alone / "last.ckpt").write_bytes((folder / "last.ckpt").read_bytes())
+    with pytest.raises(CheckpointError, match=f"no other checkpoint in {alone} reads either"):
+        read_checkpoint(alone / "last.ckpt")
+
+
+def test_config_differences_name_the_keys_that_differ() -> None:
+    stored = {"memory": {"name": "none", "size": 11}, "encoder": {"width": 1.0, "pretrained": "a"}}
+    current = {"memory": {"name": "fifo", "size": 11}, "encoder": {"width": 0.5}, "refiner": {}}
+    assert config_differences(stored, current, "model") == [
+        "model.encoder.width=1.0 (this run: 0.5)",
+        "model.memory.name=none (this run: fifo)",
+        "model.refiner=<absent> (this run: {})",
+    ]
+
+
+def test_resuming_from_another_architecture_says_what_vo_eval_says_and_what_fits(
+    tmp_path: Path,
+) -> None:
+    full, tracking = config(), config("variant=tracking")
+    weights = VOModule(tracking).state_dict()
+    path = save(tmp_path / "tracking.ckpt", tracking, weights, global_step=4)
+    expected = VOModule(full).state_dict()
+    with pytest.raises(CheckpointError) as caught:
+        check_resume(path, full, expected)
+    message = str(caught.value)
+    # The key lists are the ones vo.eval's check gives for the same weights and network.
+    with pytest.raises(CheckpointError) as reference:
+        check_state_dict(path, weights, expected)
+    keys = str(reference.value).split("(another architecture); ")[1].split(". Expected")[0]
+    assert f"the weights do not fit this run's network (another architecture); {keys}." in message
+    assert keys.startswith("missing ")
+    assert "variant=tracking (this run: full)" in message
+    assert f"model.memory.name={tracking['model']['memory']['name']} (this run: " in message
+    check_resume(save(tmp_path / "full.ckpt", full, expected), full, expected)  # fits: passes

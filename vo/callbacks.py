@@ -1,7 +1,14 @@
-"""Loggers and callbacks built from the ``logger`` and ``callbacks`` config groups.
+"""Loggers and callbacks built from the ``logger`` and ``callbacks`` config groups, and
+the checkpoint file I/O of the Trainer.
 
 Loggers are chosen by key (``tensorboard``, ``csv``, ``wandb``), not by import path, so a
 config cannot make the run construct an arbitrary object.
+
+Checkpointing is two callbacks: ``last.ckpt`` every ``every_n_train_steps`` steps whatever
+the monitored metric (a monitored `ModelCheckpoint` holds every save back until the metric
+exists, i.e. until the first validation), and the best checkpoints by ``monitor``, ranked
+after each validation. Both write through `AtomicCheckpointIO`, so a kill or a full disk
+never leaves a damaged file in place of the previous one.
 """
 
 from __future__ import annotations
@@ -14,11 +21,14 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
+from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
 from lightning.pytorch.callbacks import Callback, LearningRateMonitor, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, Logger, TensorBoardLogger, WandbLogger
 from matplotlib.figure import Figure
 
+from vo.checkpoints import read_checkpoint
 from vo.errors import ConfigError
+from vo.files import atomic_write
 
 LOGGERS = ("tensorboard", "csv", "wandb")
 """Keys of the ``logger`` config group's entries."""
@@ -49,6 +59,28 @@ def build_loggers(cfg: dict[str, Any], run_name: str, group: str | None) -> list
     return loggers
 
 
+SCRATCH = "scratch"
+"""``model.encoder.pretrained`` value of an encoder trained from random weights, and the tag
+such runs carry."""
+
+
+def run_tags(cfg: dict[str, Any]) -> list[str]:
+    """The run's dashboard tags: ``tags``, then the experiment and variant names, then
+    ``scratch`` when the encoder starts from random weights (``model.encoder.pretrained:
+    scratch``), each once, in that order.
+
+    `vo.train` stores them as the config's ``tags`` (so config.yaml, the checkpoint and the
+    TensorBoard/CSV hparams hold them) and wandb gets them as its run tags.
+    """
+    tags = [str(t) for t in cfg.get("tags") or []]
+    encoder = (cfg.get("model") or {}).get("encoder") or {}
+    scratch = SCRATCH if encoder.get("pretrained") == SCRATCH else None
+    for extra in (cfg.get("experiment"), cfg.get("variant"), scratch):
+        if extra and str(extra) not in tags:
+            tags.append(str(extra))
+    return tags
+
+
 def _wandb_logger(
     cfg: dict[str, Any], options: dict[str, Any], run_name: str, group: str | None
 ) -> WandbLogger:
@@ -73,10 +105,7 @@ def _wandb_logger(
     # reuses any run in progress: close the previous job's run so each job gets its own.
     if wandb.run is not None:
         wandb.finish()
-    tags = [str(t) for t in cfg.get("tags", [])]
-    for extra in (cfg.get("experiment"), cfg.get("variant")):
-        if extra and str(extra) not in tags:
-            tags.append(str(extra))
+    tags = run_tags(cfg)
     config_group = options.pop("group", None)
     return WandbLogger(
         name=run_name,
@@ -126,23 +155,79 @@ class RNGStateCallback(Callback):
             torch.cuda.set_rng_state_all(state_dict["cuda"])
 
 
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """Checkpoint files written atomically in their own folder and read as untrusted.
+
+    Lightning's own writer saves into a temporary file that may sit on another filesystem
+    and then moves it, which across filesystems copies it onto the destination opened for
+    truncation: a full disk then leaves a truncated ``last.ckpt`` in place of the good one.
+    Here ``torch.save`` streams into a temporary file beside the destination, which is
+    fsynced and renamed over it (`vo.files.atomic_write`): the previous checkpoint stays
+    whole until the new one is. Reading goes through `vo.checkpoints.read_checkpoint`
+    (weights only; a damaged file is named with the checkpoints beside it that read).
+    """
+
+    def save_checkpoint(
+        self, checkpoint: dict[str, Any], path: str | Path, storage_options: Any | None = None
+    ) -> None:
+        """Write ``checkpoint`` to ``path``; `vo.files.OutputError` on a full disk."""
+        if storage_options is not None:
+            raise TypeError(f"{type(self).__name__} takes no storage_options")
+        atomic_write(path, lambda handle: torch.save(checkpoint, handle), overwrite=True)
+
+    def load_checkpoint(
+        self, path: str | Path, map_location: Any | None = None, weights_only: bool | None = None
+    ) -> dict[str, Any]:
+        """Read ``path`` with ``weights_only=True`` whatever is asked (checkpoints hold
+        tensors and plain containers only)."""
+        return read_checkpoint(path, map_location=map_location or "cpu")
+
+
+class TrainingStarted(Callback):
+    """Records that the first training batch began (``started``): failures before it are
+    a failed start, which leaves no run folder behind (`vo.train`)."""
+
+    def __init__(self) -> None:
+        self.started = False
+
+    def on_train_batch_start(self, *args: Any, **kwargs: Any) -> None:
+        self.started = True
+
+
 def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
-    """Checkpointing (``last.ckpt`` plus the best by a metric), LR monitor and RNG state."""
+    """Checkpointing (``last.ckpt`` every ``every_n_train_steps`` steps, plus the best by
+    ``monitor`` after each validation), LR monitor and RNG state."""
     options = cfg.get("callbacks") or {}
     ckpt = dict(options.get("checkpoint") or {})
+    folder = run_dir / "checkpoints"
     callbacks: list[Callback] = [
+        # last.ckpt only, on its own schedule: without a monitor nothing defers the save.
+        # No version counter: a run's last.ckpt is rewritten in place, never last-v1.ckpt.
         ModelCheckpoint(
-            dirpath=run_dir / "checkpoints",
-            filename="step{step:07d}",
-            auto_insert_metric_name=False,
+            dirpath=folder,
             save_last=True,
+            save_top_k=0,
             every_n_train_steps=ckpt.get("every_n_train_steps", 100),
-            monitor=ckpt.get("monitor"),
-            mode=ckpt.get("mode", "min"),
-            save_top_k=ckpt.get("save_top_k", 1) if ckpt.get("monitor") else 0,
+            enable_version_counter=False,
         ),
         RNGStateCallback(),
     ]
+    if ckpt.get("monitor") and ckpt.get("save_top_k", 1) != 0:
+        # Ranked at the end of each validation (every_n_epochs=1 with saving at validation
+        # end), when the monitored metric is fresh; never at a train step, where it would
+        # be the previous validation's.
+        callbacks.append(
+            ModelCheckpoint(
+                dirpath=folder,
+                filename="step{step:07d}",
+                auto_insert_metric_name=False,
+                monitor=ckpt["monitor"],
+                mode=ckpt.get("mode", "min"),
+                save_top_k=ckpt.get("save_top_k", 1),
+                every_n_epochs=1,
+                save_on_train_epoch_end=False,
+            )
+        )
     if options.get("lr_monitor", True) and cfg.get("logger"):
         callbacks.append(LearningRateMonitor(logging_interval="step"))
     return callbacks

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,34 +21,91 @@ import hydra
 import lightning as L
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
+from lightning.fabric.utilities.rank_zero import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
-from vo.callbacks import build_callbacks, build_loggers
+from vo.callbacks import (
+    AtomicCheckpointIO,
+    TrainingStarted,
+    build_callbacks,
+    build_loggers,
+    run_tags,
+)
+from vo.checkpoints import check_resume, readable_checkpoints
 from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
 from vo.data.sampling import LoaderPositionCallback
 from vo.errors import ConfigError
-from vo.files import atomic_write_text
+from vo.files import FULL_DISK, OutputError, atomic_write_text
 from vo.module import VOModule
 from vo.posefile import write_kitti_poses
+from vo.runfolder import RunFolder
 
 log = logging.getLogger(__name__)
 
 
-def resolve_checkpoint(ckpt_path: str | None, run_dir: Path) -> str | None:
-    """``None``, an existing checkpoint path, or ``last`` -> ``<run_dir>/checkpoints/last.ckpt``."""
+def resolve_checkpoint(ckpt_path: str | None, folder: RunFolder) -> Path | None:
+    """``None``, an existing checkpoint path, or ``last`` -> ``<run dir>/checkpoints/last.ckpt``.
+
+    Raises:
+        ConfigError: the checkpoint does not exist; for ``last``, the message says what the
+            run folder and its ``checkpoints/`` hold (and which checkpoint there to pass
+            instead, if any).
+    """
     if ckpt_path is None:
         return None
-    path = run_dir / "checkpoints" / "last.ckpt" if ckpt_path == "last" else Path(ckpt_path)
-    if not path.is_file():
-        hint = (
-            " (ckpt_path=last looks in this run's folder: pass the interrupted run's folder "
-            "as hydra.run.dir=...)"
-            if ckpt_path == "last"
-            else ""
+    if ckpt_path != "last":
+        path = Path(ckpt_path)
+        if not path.is_file():
+            raise ConfigError(
+                f"ckpt_path={ckpt_path!r}: no such checkpoint file ({path.resolve()})"
+            )
+        return path
+    folder_ckpts = folder.path / "checkpoints"
+    path = folder_ckpts / "last.ckpt"
+    if path.is_file():
+        return path
+    if not folder_ckpts.is_dir():
+        found = (
+            f"{folder.describe()} and no checkpoints/ folder: pass the interrupted run's "
+            "folder as hydra.run.dir=..."
         )
-        raise ConfigError(f"ckpt_path={ckpt_path!r}: no checkpoint at {path}{hint}")
-    return str(path)
+    else:
+        others = readable_checkpoints(folder_ckpts)
+        names = sorted(p.name for p in folder_ckpts.iterdir())
+        found = f"{folder_ckpts} holds {', '.join(names) if names else 'nothing'}"
+        if others:
+            found += f"; resume from the latest that reads with ckpt_path={others[0][0]}"
+    raise ConfigError(f"ckpt_path=last: no checkpoint at {path}; {found}")
+
+
+def _run_folder(cfg: DictConfig) -> RunFolder:
+    hydra_cfg = HydraConfig.get()
+    root = OmegaConf.select(cfg, "paths.output_root", throw_on_missing=False) or "outputs"
+    task = OmegaConf.select(cfg, "task_name", throw_on_missing=False) or "train"
+    return RunFolder(
+        Path(hydra_cfg.runtime.output_dir),
+        f"{hydra_cfg.job.name}.log",
+        Path(root) / str(task) / "failed",
+        removable=hydra_cfg.mode != RunMode.MULTIRUN,
+        primary=rank_zero_only.rank == 0,
+    )
+
+
+def _hydra_files(cfg: DictConfig, folder: RunFolder, resuming: bool) -> None:
+    """Hydra's ``.hydra/`` files (config, hydra, overrides), written here rather than by
+    Hydra (train.yaml sets ``hydra.output_subdir: null``): Hydra writes them before the
+    task runs, which would rewrite another run's before `RunFolder.claim` refuses the
+    folder. A resumed run keeps the ones of the run it continues."""
+    sub = folder.path / ".hydra"
+    if resuming and sub.is_dir():
+        return
+    hydra_cfg = HydraConfig.get()
+    folder.write_text(".hydra/config.yaml", OmegaConf.to_yaml(cfg))
+    folder.write_text(
+        ".hydra/hydra.yaml", OmegaConf.to_yaml(OmegaConf.create({"hydra": hydra_cfg}))
+    )
+    folder.write_text(".hydra/overrides.yaml", OmegaConf.to_yaml(hydra_cfg.overrides.task))
 
 
 def format_report(results: dict[str, dict[str, float]]) -> str:
@@ -73,36 +131,83 @@ def format_report(results: dict[str, dict[str, float]]) -> str:
     return "\n".join(lines)
 
 
-def _run_identity() -> tuple[Path, str, str | None]:
+def _run_identity(run_dir: Path) -> tuple[str, str | None]:
     hydra_cfg = HydraConfig.get()
-    run_dir = Path(hydra_cfg.runtime.output_dir)
     if hydra_cfg.mode == RunMode.MULTIRUN:
         group = Path(hydra_cfg.sweep.dir).name
-        return run_dir, f"{group}-{hydra_cfg.job.num}", group
-    return run_dir, run_dir.name, None
+        return f"{group}-{hydra_cfg.job.num}", group
+    return run_dir.name, None
 
 
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Train and validate one run described by a composed Hydra config.
 
+    A run that fails before its first training step leaves its folder as it found it and
+    its log under ``<paths.output_root>/<task_name>/failed/`` (`vo.runfolder`); the error
+    says where.
+
     Returns:
         The final validation results: per-sequence and pooled (``"all"``) drift and ATE of
         the model and of the constant-velocity baseline.
     """
+    folder = _run_folder(cfg)
+    started = TrainingStarted()
+    try:
+        return _train(cfg, folder, started)
+    except Exception as err:
+        if started.started:
+            # A logger's own write (CSV, TensorBoard) on a full disk: say where, and how
+            # to go on; last.ckpt is whole (AtomicCheckpointIO).
+            full_disk = isinstance(err, OSError) and err.errno in FULL_DISK
+            if full_disk and not isinstance(err, OutputError):
+                raise OutputError(
+                    f"{folder.path}: no space left on the device while training ({err}); "
+                    "its last complete checkpoint is checkpoints/last.ckpt: free space and "
+                    f"resume with hydra.run.dir={folder.path} ckpt_path=last"
+                ) from err
+            raise
+        try:
+            moved, removed = folder.failed_start(f"{type(err).__name__}: {err}")
+        except OSError as cleanup:
+            err.add_note(
+                f"vo.train failed before training and could not tidy {folder.path}: {cleanup}"
+            )
+            raise err from None
+        if moved is not None:
+            what = f"removed {folder.path}" if removed else f"left {folder.path} as it was"
+            note = f"vo.train failed before training ({what}); its log: {moved}"
+            err.add_note(note)
+            print(note, file=sys.stderr)
+        raise
+
+
+def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict[str, Any]:
     plain = to_plain(cfg)
     validate(plain)
-    run_dir, run_name, group = _run_identity()
-    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(plain), overwrite=True)
+    overwrite = plain.get("overwrite", False)
+    if not isinstance(overwrite, bool):
+        raise ConfigError(f"overwrite={overwrite!r}: expected true or false")
+    run_dir = folder.path
+    run_name, group = _run_identity(run_dir)
+    ckpt = resolve_checkpoint(plain.get("ckpt_path"), folder)
+    resuming = ckpt is not None and run_dir.resolve() in ckpt.resolve().parents
+    folder.claim(resuming, overwrite)
+    _hydra_files(cfg, folder, resuming)
+    # The dashboards' tags (experiment, variant, scratch) are part of the stored config.
+    plain["tags"] = run_tags(plain)
+    folder.write_text("config.yaml", OmegaConf.to_yaml(plain))
     L.seed_everything(plain["seed"], workers=True)
     datamodule = VODataModule(plain["data"])
     module = VOModule(plain)
+    if ckpt is not None:
+        check_resume(ckpt, plain, module.state_dict())
     trainer = L.Trainer(
         **plain["trainer"],
         logger=build_loggers(plain, run_name, group) or False,
-        callbacks=[*build_callbacks(plain, run_dir), LoaderPositionCallback()],
+        callbacks=[*build_callbacks(plain, run_dir), LoaderPositionCallback(), started],
+        plugins=[AtomicCheckpointIO()],
         default_root_dir=run_dir,
     )
-    ckpt = resolve_checkpoint(plain.get("ckpt_path"), run_dir)
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt, weights_only=True)
     results: dict[str, Any] = {}
     if plain.get("report", True) and not plain["trainer"].get("fast_dev_run"):

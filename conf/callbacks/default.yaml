@@ -1,8 +1,10 @@
-# Checkpointing: <run dir>/checkpoints/last.ckpt after every `every_n_train_steps` steps
-# (written atomically, so a killed run resumes from the last complete one) plus the best by
-# `monitor`.
+# Checkpointing: <run dir>/checkpoints/last.ckpt after every `every_n_train_steps` steps,
+# from the first steps on whatever `monitor` is, plus the best by `monitor` (step<N>.ckpt),
+# ranked after each validation. Every checkpoint is written to a temporary file in the same
+# folder, fsynced and renamed: a kill or a full disk never damages the previous one, so a
+# killed run resumes from the last complete checkpoint.
 checkpoint:
-  # Save every this many optimiser steps.
+  # Save last.ckpt every this many optimiser steps.
   every_n_train_steps: 100
   # Metric that ranks checkpoints (ATE exists for any sequence length; t_rel needs 100 m);
   # null keeps only last.ckpt.
