@@ -76,6 +76,43 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+def test_a_kill_before_the_first_validation_resumes_from_last_ckpt(tmp_path: Path) -> None:
+    # The case: monitor val/ate (the default) and validation only at the end, so a
+    # monitored ModelCheckpoint would have held every save back; last.ckpt must follow
+    # every_n_train_steps from the first steps on.
+    steps = 8
+    run = [
+        f"trainer.max_steps={steps}",
+        f"trainer.val_check_interval={steps}",
+        "callbacks.checkpoint.every_n_train_steps=2",
+        "report=false",
+    ]
+    cache, killed = tmp_path / "cache", tmp_path / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vo.train", *TINY, f"hydra.run.dir={killed}", *run],
+        cwd=REPO,
+        env=train_env(tmp_path, cache),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    last = killed / "checkpoints" / "last.ckpt"
+    deadline = time.monotonic() + 300
+    while _step(last) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    stopped_at = _step(last)
+    # The first validation is at step `steps`: a checkpoint of an earlier step was written
+    # before any val/ate existed.
+    assert 2 <= stopped_at < steps, f"no checkpoint before the first validation ({stopped_at})"
+    resumed = run_train([f"hydra.run.dir={killed}", "ckpt_path=last", *run], tmp_path, cache)
+    assert f"Restoring states from the checkpoint path at {last}" in resumed.stdout + (
+        resumed.stderr
+    )
+    assert _step(last) == steps
+
+
+@pytest.mark.slow
 def test_nonfinite_loss_stops_naming_the_batch(tmp_path: Path) -> None:
     proc = run_train(
         [f"hydra.run.dir={tmp_path / 'run'}", "optim.lr=1e30", "trainer.gradient_clip_val=null"],
