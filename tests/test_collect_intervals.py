@@ -329,3 +329,13 @@ def test_notebook_shows_the_intervals(
     assert tables == [markdown(runs, stats)]
     images = [o for o in outputs if "image/png" in o.get("data", {})]
     assert len(images) == 2  # no trajectories in the fixture: the error plot and ci95
+
+
+def test_a_run_trained_from_scratch_says_so_in_its_label(tmp_path: Path) -> None:
+    # vo.train tags the config of a run with model.encoder.pretrained=scratch.
+    _write_run(tmp_path / "a", ["variant=full"], results(10.0))
+    _write_run(tmp_path / "b", ["variant=tracking"], results(20.0))
+    (tmp_path / "b" / "config.yaml").write_text("tags: [ablation_suite, tracking, scratch]\n")
+    runs = find_runs([tmp_path / "a", tmp_path / "b"])
+    label_runs(runs)
+    assert [r.label for r in runs] == ["variant=full", "variant=tracking [scratch]"]

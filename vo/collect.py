@@ -223,11 +223,18 @@ def merge_runs(runs: list[Run], keys: Sequence[str]) -> list[Run]:
 
 
 def label_runs(runs: list[Run]) -> None:
-    """Name each run by the overrides that differ between the runs (its folder otherwise)."""
+    """Name each run by the overrides that differ between the runs (its folder otherwise).
+
+    A run tagged ``scratch`` (`vo.callbacks.run_tags`: ``model.encoder.pretrained=scratch``)
+    says so in its label, so a table never passes it off as a pretrained run.
+    """
     common = set.intersection(*(set(r.overrides) for r in runs))
     for run in runs:
         distinct = [o for o in run.overrides if o not in common]
         run.label = " ".join(distinct) if distinct else run.path.name
+        if "scratch" in run.config.get("tags", []):
+            # Trained from a random encoder where the paper starts from FlyingChairs weights.
+            run.label += " [scratch]"
     labels = [r.label for r in runs]
     if len(set(labels)) < len(labels):
         for run in runs:
