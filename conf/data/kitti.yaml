@@ -37,6 +37,19 @@ persistent_workers: true
 train_step: 1
 # ... and with random_offset each start is drawn anew within its step at every access.
 random_offset: false
+# Training windows drawn at random instead of one every train_step frames (the paper's TUM
+# supplementary: "we randomly select 16578 short sequences as the training sequences, yet
+# the overlapped frames are reduced"). Needs train_step 1 and random_offset false.
+train_windows:
+  # Windows per epoch, shared among the training sequences in proportion to their length
+  # (null: a window at every train_step-th frame, as above).
+  count: null
+  # Least frames between the first frames of two drawn windows of one sequence: two
+  # windows then share at most (seq_len - 1) * stride + 1 - min_gap frames (1: distinct).
+  min_gap: 1
+  # Draw a new set of windows every epoch (true), or one set per run seed used for every
+  # epoch (false: a fixed training set, as the paper's).
+  per_epoch: false
 # Training-only augmentation (the paper uses none).
 augment:
   # Probability that a window is time-reversed (a valid window with inverted motion).

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import cv2
@@ -91,3 +92,16 @@ def write_tum(
         write_tum_trajectory(seq / "groundtruth.txt", gt_stamps + 0.003, gt_poses)
     nearest = np.abs(stamps[:, None] - (gt_stamps[None, :] + 0.003)).argmin(axis=1)
     return stamps, gt_poses[nearest]
+
+
+def copy_kitti(source: Path, root: Path, name: str) -> Path:
+    """Copy KITTI sequence ``name`` of ``source`` (frames, calib, times, poses) under ``root``.
+
+    Returns:
+        The copy's ``image_0`` folder, whose frames a test may then damage.
+    """
+    seq = source / "sequences" / name
+    shutil.copytree(seq, root / "sequences" / name)
+    (root / "poses").mkdir(parents=True, exist_ok=True)
+    shutil.copy(source / "poses" / f"{name}.txt", root / "poses" / f"{name}.txt")
+    return root / "sequences" / name / "image_0"

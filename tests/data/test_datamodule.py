@@ -238,7 +238,10 @@ def test_a_bad_frame_in_a_worker_arrives_as_the_data_error(tmp_path: Path) -> No
     for i in range(3):
         write_kitti(tmp_path / "kitti", f"{i:02d}", frames=6, camera="image_2", seed=i)
     broken = tmp_path / "kitti" / "sequences" / "02" / "image_2" / "000001.png"
-    broken.write_bytes(b"not a png")
+    # A complete-looking PNG (its header and IEND intact, so the set-up header check passes)
+    # whose image data is damaged: only decoding finds it.
+    data = broken.read_bytes()
+    broken.write_bytes(data[:41] + bytes(len(data) - 53) + data[-12:])
     cfg = data_cfg(
         "kitti",
         tmp_path / "cache",

@@ -33,10 +33,12 @@ from torch.utils.data import DataLoader, DistributedSampler
 
 from vo.data.augment import WindowAugment
 from vo.data.cache import ensure_frames
+from vo.data.headers import check_frames
 from vo.data.sampling import EpochSampler, ResumableLoader
 from vo.data.sequence import SPLITS, Sequence, SequenceSource
 from vo.data.windows import (
     WindowDataset,
+    WindowDraw,
     evaluation_frames,
     evaluation_windows,
     training_windows,
@@ -70,6 +72,12 @@ MODULE_KEYS = frozenset(
     }
 )
 """Data-config keys this module reads; the others except `MODEL_KEYS` go to the plugin."""
+
+OPTIONAL_KEYS: dict[str, Any] = {
+    "train_windows": {"count": None, "min_gap": 1, "per_epoch": False},
+}
+"""Module keys added after checkpoints were written; a config without them (an older
+checkpoint's) means what it meant then (here: a window at every train_step-th frame)."""
 
 MODEL_KEYS = frozenset({"k", "theta_rot", "theta_trans"})
 """Per-dataset values the loss and the memory policy read from the data config."""
@@ -139,19 +147,19 @@ def _plain(cfg: Mapping[str, Any]) -> dict[str, Any]:
     return copy.deepcopy(dict(cfg))
 
 
-def _flag(cfg: Mapping[str, Any], key: str) -> bool:
+def _flag(cfg: Mapping[str, Any], key: str, prefix: str = "data.") -> bool:
     value = cfg
     for part in key.split("."):
         value = value[part]
     if not isinstance(value, bool):
-        raise ConfigError(f"data.{key} = {value!r}; expected true or false")
+        raise ConfigError(f"{prefix}{key} = {value!r}; expected true or false")
     return value
 
 
-def _integer(cfg: Mapping[str, Any], key: str, low: int) -> int:
+def _integer(cfg: Mapping[str, Any], key: str, low: int, prefix: str = "data.") -> int:
     value = cfg[key]
     if not isinstance(value, int) or isinstance(value, bool) or value < low:
-        raise ConfigError(f"data.{key} = {value!r}; expected an integer >= {low}")
+        raise ConfigError(f"{prefix}{key} = {value!r}; expected an integer >= {low}")
     return value
 
 
@@ -204,11 +212,36 @@ class VODataModule(L.LightningDataModule):
         if not isinstance(cache, Mapping) or set(cache) != {"enabled", "dir"}:
             raise ConfigError(f"data.cache = {cache!r}; expected keys 'enabled' and 'dir'")
         self.cache_dir = Path(cache["dir"]) if _flag(cfg, "cache.enabled") else None
-        self.plugin_cfg = {k: v for k, v in cfg.items() if k not in MODULE_KEYS | MODEL_KEYS}
+        self.train_windows = self._train_windows(cfg.get("train_windows"))
+        skip = MODULE_KEYS | MODEL_KEYS | set(OPTIONAL_KEYS)
+        self.plugin_cfg = {k: v for k, v in cfg.items() if k not in skip}
         self._source: SequenceSource | None = None
         self._sequences: dict[str, list[Sequence]] = {}
         self._datasets: dict[str, WindowDataset] = {}
         self._mean_motion: np.ndarray | None = None
+
+    def _train_windows(self, value: Any) -> dict[str, Any] | None:
+        """The checked ``data.train_windows`` settings, or ``None`` when ``count`` is null."""
+        default = OPTIONAL_KEYS["train_windows"]
+        value = default if value is None else value
+        if not isinstance(value, Mapping) or set(value) != set(default):
+            raise ConfigError(
+                f"data.train_windows = {value!r}; expected keys {sorted(default)} "
+                "(see conf/data/tum.yaml)"
+            )
+        if value["count"] is None:
+            return None
+        count = _integer(value, "count", 1, "data.train_windows.")
+        min_gap = _integer(value, "min_gap", 1, "data.train_windows.")
+        per_epoch = _flag(value, "per_epoch", "data.train_windows.")
+        if self.train_step != 1 or self.random_offset:
+            raise ConfigError(
+                f"data.train_windows.count={count} draws the training windows at random; it "
+                f"cannot be combined with data.train_step={self.train_step} or "
+                f"data.random_offset={self.random_offset} (expected 1 and false), which "
+                "choose them another way"
+            )
+        return {"count": count, "min_gap": min_gap, "per_epoch": per_epoch}
 
     # sequences -----------------------------------------------------------------------
     @property
@@ -248,10 +281,7 @@ class VODataModule(L.LightningDataModule):
     def sequences(self, split: str) -> list[Sequence]:
         """The loaded sequences of ``split`` (read once; training and validation need poses)."""
         if split not in self._sequences:
-            require = split != "test"
-            loaded = [
-                self.source.load(n, require_poses=require) for n in self.sequence_names(split)
-            ]
+            loaded = [self._load(split, n) for n in self.sequence_names(split)]
             with_truth = [s.poses is not None for s in loaded]
             if any(with_truth) and not all(with_truth):
                 bare = [s.name for s, t in zip(loaded, with_truth, strict=True) if not t]
@@ -261,6 +291,22 @@ class VODataModule(L.LightningDataModule):
                 )
             self._sequences[split] = loaded
         return self._sequences[split]
+
+    def _load(self, split: str, name: str) -> Sequence:
+        """Load sequence ``name`` of ``split``; an absent one names the config key to set."""
+        try:
+            return self.source.load(name, require_poses=split != "test")
+        except DataError as err:
+            present = self.source.sequence_names()
+            if name in present or err.path is None:
+                raise
+            key = f"data.{split}_sequences"
+            raise DataError(
+                err.path,
+                f"{err.message}; {name!r} is listed in {key}: set {key} to sequences present "
+                f"under {self.source.root} (e.g. {key}=[{','.join(present[:3])}])",
+                err.line,
+            ) from None
 
     def _sequence(self, split: str, name: str) -> Sequence:
         for seq in self.sequences(split):
@@ -320,7 +366,17 @@ class VODataModule(L.LightningDataModule):
             if split in self._datasets:
                 continue
             seqs = self.sequences(split)
-            if split == "train":
+            # Every frame's header, before any training step (a bad frame in the middle of
+            # a sequence would otherwise stop the run when the loader reaches it).
+            check_frames(seqs, f"data.{split}_sequences")
+            # Lightning's seed_everything exports the run's seed; every rank shares it.
+            seed = int(os.environ.get("PL_GLOBAL_SEED", 0))
+            windows: np.ndarray | WindowDraw
+            if split == "train" and self.train_windows is not None:
+                windows = WindowDraw(
+                    seqs, self.seq_len, self.stride, seed=seed, **self.train_windows
+                )
+            elif split == "train":
                 windows = training_windows(
                     seqs, self.seq_len, self.stride, self.train_step, self.random_offset
                 )
@@ -337,8 +393,7 @@ class VODataModule(L.LightningDataModule):
                 self.std,
                 augment=self.augment if split == "train" else None,
                 cache_files=self._cache_files(split),
-                # Lightning's seed_everything exports the run's seed; every rank shares it.
-                seed=int(os.environ.get("PL_GLOBAL_SEED", 0)),
+                seed=seed,
             )
             log.info("%s: %d windows over %s", split, len(windows), [s.name for s in seqs])
 

@@ -23,7 +23,7 @@ from vo.data.cache import open_frames
 from vo.data.images import load_frame, normalise, scale_intrinsics, to_unit
 from vo.data.sampling import draw_generator
 from vo.data.sequence import Sequence
-from vo.errors import DataError
+from vo.errors import ConfigError, DataError
 
 
 def window_span(seq_len: int, stride: int) -> int:
@@ -94,6 +94,96 @@ def training_windows(
     return np.concatenate(rows)
 
 
+def window_capacity(starts: int, min_gap: int) -> int:
+    """Most windows with first frames ``min_gap`` apart among ``starts`` possible firsts."""
+    return (starts - 1) // min_gap + 1
+
+
+class WindowDraw:
+    """Training windows drawn at random: ``count`` per epoch, ``min_gap`` frames apart.
+
+    The TUM RGB-D supplementary of the paper: "we randomly select 16578 short sequences as
+    the training sequences, yet the overlapped frames are reduced" (instead of a window at
+    every 30 Hz frame). The windows are shared out among the sequences in proportion to
+    how many each can hold (largest remainder); within a sequence their first frames are a
+    uniformly random set whose neighbours are at least ``min_gap`` frames apart, so two
+    windows of one sequence share at most ``span - min_gap`` frames (``span`` =
+    `window_span`).
+
+    The draw is a pure function of ``(seed, epoch)`` (``per_epoch``) or of ``seed`` alone,
+    so training order stays reproducible and resumable (`vo.data.sampling`): the sampler's
+    draw ``epoch * count + i`` is window ``i`` of epoch ``epoch``'s rows.
+
+    Args:
+        sequences: the training sequences.
+        seq_len, stride: window length and frame stride.
+        count: windows per epoch.
+        min_gap: least frames between the first frames of two windows of one sequence (1:
+            distinct windows).
+        seed: the run seed.
+        per_epoch: draw a new set each epoch; otherwise one set for every epoch.
+
+    Raises:
+        ConfigError: ``count`` exceeds what the sequences hold at ``min_gap``.
+    """
+
+    def __init__(
+        self,
+        sequences: Seq[Sequence],
+        seq_len: int,
+        stride: int,
+        count: int,
+        min_gap: int,
+        seed: int,
+        per_epoch: bool,
+    ) -> None:
+        span = window_span(seq_len, stride)
+        for seq in sequences:
+            check_fits(seq, seq_len, stride)
+        self.starts = np.array([len(s) - span + 1 for s in sequences], dtype=np.int64)
+        capacity = np.array([window_capacity(int(n), min_gap) for n in self.starts])
+        if count > capacity.sum():
+            raise ConfigError(
+                f"data.train_windows.count={count} but the {len(sequences)} training sequences "
+                f"hold at most {int(capacity.sum())} windows of {span} frames with first frames "
+                f"data.train_windows.min_gap={min_gap} apart (of {int(self.starts.sum())} "
+                "starts); lower count or min_gap"
+            )
+        # Largest-remainder shares of count, in proportion to each sequence's capacity.
+        exact = count * capacity / capacity.sum()
+        shares = np.floor(exact).astype(np.int64)
+        order = np.argsort(-(exact - shares), kind="stable")
+        shares[order[: count - int(shares.sum())]] += 1
+        self.shares = shares  # floor + 1 <= capacity: count <= the total capacity
+        assert int(self.shares.sum()) == count
+        self.count = count
+        self.min_gap = min_gap
+        self.seed = seed
+        self.per_epoch = per_epoch
+        self._cached: tuple[int, np.ndarray] | None = None
+
+    def __len__(self) -> int:
+        return self.count
+
+    def rows(self, epoch: int) -> np.ndarray:
+        """``(count, 3)`` int64 rows ``(sequence, first frame, 1)`` of ``epoch``'s windows."""
+        key = epoch if self.per_epoch else 0
+        if self._cached is not None and self._cached[0] == key:
+            return self._cached[1]
+        rng = np.random.default_rng([self.seed, key, 0x7769])  # 0x7769: this draw's stream
+        parts = []
+        for i, (starts, n) in enumerate(zip(self.starts, self.shares, strict=True)):
+            # n sorted distinct values of a range shortened by the gaps, then the gaps put
+            # back: every min-gap set of n firsts is equally likely.
+            slack = int(starts) - (int(n) - 1) * (self.min_gap - 1)
+            picked = np.sort(rng.choice(slack, size=int(n), replace=False))
+            firsts = picked + np.arange(n, dtype=np.int64) * (self.min_gap - 1)
+            parts.append(np.stack([np.full_like(firsts, i), firsts, np.ones_like(firsts)], 1))
+        rows = np.concatenate(parts).astype(np.int64)
+        self._cached = (key, rows)
+        return rows
+
+
 def evaluation_windows(sequences: Seq[Sequence], seq_len: int, stride: int) -> np.ndarray:
     """Evaluation windows of every sequence, in order, as ``(K, 3)`` rows (choices 1)."""
     rows = []
@@ -109,7 +199,9 @@ class WindowDataset(Dataset):
 
     Args:
         sequences: the sequences the windows index.
-        windows: ``(K, 3)`` rows from `training_windows` or `evaluation_windows`.
+        windows: ``(K, 3)`` rows from `training_windows` or `evaluation_windows`, or a
+            `WindowDraw` (rows drawn per epoch: draw ``d`` is row ``d % K`` of epoch
+            ``d // K``).
         seq_len: frames per window ``T``.
         stride: frame stride ``s``.
         height, width: output image size in pixels.
@@ -123,7 +215,7 @@ class WindowDataset(Dataset):
     def __init__(
         self,
         sequences: Seq[Sequence],
-        windows: np.ndarray,
+        windows: np.ndarray | WindowDraw,
         seq_len: int,
         stride: int,
         height: int,
@@ -137,7 +229,9 @@ class WindowDataset(Dataset):
         if cache_files is not None and len(cache_files) != len(sequences):
             raise ValueError(f"{len(cache_files)} cache files for {len(sequences)} sequences")
         self.sequences = list(sequences)
-        self.windows = np.asarray(windows, dtype=np.int64).reshape(-1, 3)
+        self.draw = windows if isinstance(windows, WindowDraw) else None
+        rows = windows.rows(0) if isinstance(windows, WindowDraw) else windows
+        self.windows = np.asarray(rows, dtype=np.int64).reshape(-1, 3)
         self.seq_len = seq_len
         self.stride = stride
         self.height = height
@@ -187,7 +281,8 @@ class WindowDataset(Dataset):
         `vo.data.sampling.EpochSampler` (or a plain index), and seeds the window's random
         offset and augmentation so they do not depend on the worker or on a resume."""
         rng = draw_generator(self.seed, index)
-        seq_i, first, choices = (int(v) for v in self.windows[index % len(self)])
+        rows = self.windows if self.draw is None else self.draw.rows(index // len(self))
+        seq_i, first, choices = (int(v) for v in rows[index % len(self)])
         start = first + (int(torch.randint(choices, (), generator=rng)) if choices > 1 else 0)
         idx = start + self.stride * np.arange(self.seq_len, dtype=np.int64)
         reverse = self.augment is not None and self.augment.draw_reverse(rng)
