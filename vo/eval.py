@@ -52,7 +52,7 @@ from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
 from vo.data.images import normalise, to_unit
 from vo.data.windows import WindowDataset
-from vo.errors import ConfigError
+from vo.errors import ConfigError, VOError
 from vo.files import atomic_write_text
 from vo.metrics import (
     ALIGNMENTS,
@@ -60,6 +60,7 @@ from vo.metrics import (
     KittiDrift,
     ate,
     concat_segments,
+    constant_velocity_trajectory,
     error_stats,
     kitti_drift,
     rpe,
@@ -68,9 +69,9 @@ from vo.metrics import (
 )
 from vo.models.network import BeyondTrackingNet
 from vo.module import window_poses
-from vo.plots import plot_drift, plot_trajectory, save_figure
+from vo.plots import PLANES, new_figure, plot_drift, plot_trajectory, save_figure
 from vo.posefile import write_kitti_poses, write_tum_trajectory
-from vo.results import kitti_table, tum_table
+from vo.results import POOLED, kitti_table, sequence_mean, summary_table, tum_table
 from vo.streaming import StreamingVO
 from vo.trajectory import chain_windows
 
@@ -438,6 +439,111 @@ def _record(
     return numbers, drift
 
 
+OTHER_FORMAT = {"kitti": "tum", "tum": "kitti"}
+"""A sequence without ground truth gets its trajectory in both formats: this is the other."""
+
+
+def plot_estimate(est: np.ndarray, plane: str = "xz", title: str | None = None) -> Any:
+    """Top view of an estimate alone (a sequence without ground truth).
+
+    Args:
+        est: ``(N, 4, 4)`` camera-to-world poses starting at the identity, in metres (up to
+            the network's scale).
+        plane: axes of the view (`vo.plots.PLANES`); ``xz`` is the ground plane of an
+            upright camera (x right, z forward).
+        title: axes title.
+    """
+    h, v = PLANES[plane]
+    figure = new_figure(6.0, 6.0)
+    axes = figure.add_subplot()
+    xyz = est[:, :3, 3]
+    axes.plot(xyz[:, h], xyz[:, v], label="estimate (no ground truth)")
+    axes.plot(xyz[:1, h], xyz[:1, v], "o", color="black", label="start")
+    axes.set_xlabel(f"{'xyz'[h]} (m)")
+    axes.set_ylabel(f"{'xyz'[v]} (m)")
+    axes.set_aspect("equal", adjustable="datalim")
+    axes.legend()
+    if title:
+        axes.set_title(title)
+    return figure
+
+
+def _record_unscored(
+    run_dir: Path, name: str, fmt: str, stamps: np.ndarray, est: np.ndarray, plots: bool
+) -> dict[str, Any]:
+    """Write the trajectory of a sequence without ground truth in both formats (and its top
+    view); return what ``metrics.json`` says of it."""
+    files = {
+        fmt: f"trajectories/{name}.txt",
+        OTHER_FORMAT[fmt]: f"trajectories/{name}.{OTHER_FORMAT[fmt]}.txt",
+    }
+    for kind, rel in files.items():
+        _write_trajectory(run_dir / rel, kind, stamps, est)
+    numbers: dict[str, Any] = {"frames": len(est), "ground_truth": False, "files": files}
+    if plots:
+        path = save_figure(plot_estimate(est, title=name), run_dir / f"plots/{name}_trajectory.png")
+        numbers["plot"] = str(path.relative_to(run_dir))
+    log.info("%s: %d frames, no ground truth to score against", name, len(est))
+    return numbers
+
+
+def baseline_motion(datamodule: VODataModule) -> tuple[np.ndarray | None, str]:
+    """The constant-velocity baseline's relative pose, as training computes it.
+
+    Returns:
+        ``(6,)`` mean relative motion of the data config's training sequences (every
+        ``stride`` frames), or ``None`` with the reason when they cannot be read (e.g. a
+        dataset folder holding only the test sequences); and a line saying which.
+    """
+    try:
+        names = datamodule.sequence_names("train")
+        motion = datamodule.mean_relative_motion()
+    except VOError as err:
+        return None, f"baseline: n/a (the training sequences' motion is needed: {err})"
+    return motion, f"baseline: constant velocity at the mean motion of data.train_sequences {names}"
+
+
+def _baseline(
+    gt: np.ndarray, motion: np.ndarray, align: str
+) -> tuple[np.ndarray, dict[str, Any], KittiDrift]:
+    """The constant-velocity trajectory over ``gt``'s frames, from ``gt[0]``, and its scores."""
+    base = gt[0] @ constant_velocity_trajectory(motion, len(gt))
+    numbers, drift = score(gt, base, align)
+    return base, numbers, drift
+
+
+def summary_results(
+    per_seq: Mapping[str, Mapping[str, Any]],
+    pooled: Mapping[str, Any],
+    baselines: Mapping[str, Mapping[str, Any]] | None,
+    pooled_baseline: Mapping[str, Any] | None,
+) -> dict[str, dict[str, Any]]:
+    """The scored sequences in `vo.results.summary_table`'s layout (training's, too)."""
+
+    def row(m: Mapping[str, Any], b: Mapping[str, Any] | None) -> dict[str, Any]:
+        out = {"t_rel": m["t_rel"], "r_rel": m["r_rel"], "ate": m["ate_rmse"]}
+        for key, name in (("t_rel", "t_rel"), ("r_rel", "r_rel"), ("ate", "ate_rmse")):
+            out[f"baseline_{key}"] = None if b is None else b[name]
+        return out
+
+    out = {s: row(m, None if baselines is None else baselines[s]) for s, m in per_seq.items()}
+    out[POOLED] = row(pooled, pooled_baseline)
+    return out
+
+
+def _with_checked_path(data_cfg: dict[str, Any]) -> dict[str, Any]:
+    """The data config for `vo.config.validate`, which checks that ``data.root`` exists.
+
+    A source read from ``data.path`` (``data=video``, ``data=images``) has no root: it is
+    built here first, so a bad path fails with its own message (naming data.path's file),
+    and validate sees the checked path as the root.
+    """
+    if "root" in data_cfg or "path" not in data_cfg:
+        return data_cfg
+    _ = VODataModule(data_cfg).source
+    return {**data_cfg, "root": data_cfg["path"]}
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Run one evaluation described by a composed ``eval.yaml``.
 
@@ -453,7 +559,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     module = load_module(plain["ckpt_path"], device)
     trained = module.cfg["data"]
     data_cfg = eval_data_config(cfg, trained, data_overrides(hydra_cfg.overrides.task))
-    validate({**module.cfg, "data": data_cfg})
+    validate({**module.cfg, "data": _with_checked_path(data_cfg)})
     atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml({**plain, "data": data_cfg}))
     if (data_cfg["height"], data_cfg["width"]) != (trained["height"], trained["width"]):
         log.warning(
@@ -469,7 +575,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     fmt = dataset_format if plain["format"] == "auto" else plain["format"]
     plane = "xz" if dataset_format == "kitti" else "xy"
     dataset = datamodule.dataset(split)
-    streaming = plain["streaming"] or plain["carry_state"]
+    streaming = plain["streaming"] or plain["carry_state"] or datamodule.streamed
+    if datamodule.streamed and not (plain["streaming"] or plain["carry_state"]):
+        log.info("data=%s is read in order: running it frame by frame", data_cfg["name"])
     stream = (
         StreamingVO(module.net, datamodule.seq_len, plain["carry_state"]) if streaming else None
     )
@@ -499,9 +607,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             )
         stamps = seq.stamps[frame_idx]
         if seq.poses is None:
-            _write_trajectory(run_dir / f"trajectories/{seq.name}.txt", fmt, stamps, est)
-            per_seq[seq.name] = {"frames": len(est), "ground_truth": False}
-            log.info("%s: %d frames, no ground truth to score against", seq.name, len(est))
+            per_seq[seq.name] = _record_unscored(
+                run_dir, seq.name, fmt, stamps, est, plain["plots"]
+            )
             continue
         gt = seq.poses[frame_idx]
         est = gt[0] @ est  # start on the ground truth, so that files and plots overlay
@@ -530,9 +638,31 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             pooled["drift_plots"] = _drift_plots(run_dir, "all", drift)
         metrics["pooled"] = pooled
         scored_seqs = {s: m for s, m in per_seq.items() if m.get("ground_truth", True)}
+        metrics["mean"] = {k: sequence_mean(scored_seqs, k) for k in ("t_rel", "r_rel", "ate_rmse")}
+        motion, baseline_note = baseline_motion(datamodule)
+        baselines = pooled_baseline = None
+        if motion is not None:
+            runs = [_baseline(gt, motion, align) for gt, _ in scored]
+            baselines = {s: r[1] for s, r in zip(scored_seqs, runs, strict=True)}
+            pooled_baseline, _ = pooled_scores(
+                [(gt, r[0]) for (gt, _), r in zip(scored, runs, strict=True)],
+                [r[2] for r in runs],
+                align,
+            )
+            metrics["baseline"] = {"sequences": baselines, "pooled": pooled_baseline}
+        metrics["baseline_note"] = baseline_note
         table = results_table(scored_seqs, dataset_format, plain["label"])
         atomic_write_text(run_dir / "table.md", table)
         print(table)
+        print(summary_table(summary_results(scored_seqs, pooled, baselines, pooled_baseline)))
+        print(baseline_note)
+    unscored = [s for s, m in per_seq.items() if not m.get("ground_truth", True)]
+    if unscored:
+        files = [f for s in unscored for f in per_seq[s]["files"].values()]
+        print(
+            f"Not scored (no ground truth; metrics need it): {', '.join(unscored)}. "
+            f"Trajectories: {', '.join(files)}"
+        )
     atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     print(f"Outputs: {run_dir}")
     return metrics

@@ -146,3 +146,84 @@ def tum_table(
             cells.append(str(frames[seq]) if seq in frames else MISSING)
         lines.append(_row(cells + _format(values, digits, bold_best)))
     return "\n".join(lines) + "\n"
+
+
+SUMMARY_KEYS: tuple[tuple[str, str, int], ...] = (
+    ("t_rel", "t_rel (%)", 2),
+    ("r_rel", "r_rel (deg/100m)", 2),
+    ("ate", "ATE (m)", 3),
+)
+"""The model's numbers a summary row shows (key, header, decimals); each is followed by the
+constant-velocity baseline's ``baseline_<key>``."""
+
+POOLED = "all"
+"""The key of the pooled results (every segment and frame of every sequence)."""
+
+
+def _value(value: object) -> float | None:
+    """A finite number, or ``None`` for a missing one (``None``, NaN: no 100 m segment)."""
+    if value is None or isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
+def sequence_mean(results: Mapping[str, Mapping[str, object]], key: str) -> float | None:
+    """Mean of ``key`` over the sequences (not `POOLED`); ``None`` if a sequence lacks it.
+
+    The paper's Table 1 "Avg" (`kitti_table`): a mean of per-sequence values, so short
+    sequences weigh as much as long ones, unlike the pooled devkit average.
+    """
+    values = [_value(r.get(key)) for seq, r in results.items() if seq != POOLED]
+    if not values or any(v is None for v in values):
+        return None
+    return sum(v for v in values if v is not None) / len(values)
+
+
+def summary_table(results: Mapping[str, Mapping[str, object]]) -> str:
+    """Per-sequence, pooled and mean results next to the constant-velocity baseline.
+
+    What ``python -m vo.train`` (its final validation) and ``python -m vo.eval`` print, in
+    one layout. The pooled row is the KITTI devkit's average over every segment of every
+    sequence (and ATE over every frame); the mean row is the mean of the sequences' own
+    values (the paper's Table 1 "Avg"). A missing value (a sequence shorter than 100 m has
+    no drift segment, a run without a baseline) shows as "–".
+
+    Args:
+        results: ``{sequence: {"t_rel", "r_rel", "ate", "baseline_t_rel", "baseline_r_rel",
+            "baseline_ate"}}`` plus the pooled numbers under `POOLED` (``"all"``); values
+            may be ``None`` or NaN.
+
+    Returns:
+        A Markdown table and a line saying what pooled and mean are.
+    """
+    header = ["sequence"]
+    for _, title, _ in SUMMARY_KEYS:
+        header += [title, f"baseline {title}"]
+    lines = [_row(header), _row(["---"] + ["---:"] * (len(header) - 1))]
+
+    def cells(values: Mapping[str, object]) -> list[str]:
+        out = []
+        for key, _, digits in SUMMARY_KEYS:
+            for name in (key, f"baseline_{key}"):
+                value = _value(values.get(name))
+                out.append(MISSING if value is None else f"{value:.{digits}f}")
+        return out
+
+    sequences = [seq for seq in results if seq != POOLED]
+    for seq in sequences:
+        lines.append(_row([str(seq), *cells(results[seq])]))
+    if POOLED in results:
+        lines.append(_row(["all (pooled)", *cells(results[POOLED])]))
+    if len(sequences) > 1:
+        means = {
+            name: sequence_mean(results, name)
+            for key, _, _ in SUMMARY_KEYS
+            for name in (key, f"baseline_{key}")
+        }
+        lines.append(_row([f"mean of {len(sequences)} sequences", *cells(means)]))
+    note = (
+        "pooled: every 100-800 m segment (KITTI devkit) and every frame of all sequences; "
+        "mean: the mean of the per-sequence values (paper's Table 1 Avg); baseline: constant "
+        "velocity at the training sequences' mean motion."
+    )
+    return "\n".join(lines) + "\n" + note + "\n"

@@ -55,7 +55,7 @@ def test_paper_values(name: str, k: float, theta_rot: float, theta_trans: float)
     assert cfg.name == name
 
 
-@pytest.mark.parametrize("name", ["kitti", "tum", "synthetic"])
+@pytest.mark.parametrize("name", ["kitti", "tum", "synthetic", "video", "images"])
 def test_every_field_is_documented(name: str) -> None:
     lines = (CONF / f"{name}.yaml").read_text().splitlines()
     for i, line in enumerate(lines):

@@ -252,6 +252,11 @@ class VODataModule(L.LightningDataModule):
         return self._source
 
     @property
+    def streamed(self) -> bool:
+        """Whether `vo.eval` runs this source frame by frame (a video, your own images)."""
+        return bool(getattr(self.source, "streamed", False))
+
+    @property
     def trajectory_format(self) -> str:
         """``"kitti"`` or ``"tum"``: the format to write this dataset's trajectories in."""
         return self.source.trajectory_format
@@ -352,6 +357,12 @@ class VODataModule(L.LightningDataModule):
     def _cache_files(self, split: str) -> list[Path] | None:
         if self.cache_dir is None:
             return None
+        videos = [s.name for s in self.sequences(split) if s.video is not None]
+        if videos:
+            raise ConfigError(
+                f"data.cache.enabled = true but {videos} are videos, decoded in order and "
+                "never cached; set data.cache.enabled=false"
+            )
         return [
             ensure_frames(self.cache_dir, s, self.height, self.width) for s in self.sequences(split)
         ]

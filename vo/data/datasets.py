@@ -1,4 +1,5 @@
-"""Dataset plugins in `vo.registry.DATASETS`: ``kitti``, ``tum`` and ``synthetic``.
+"""Dataset plugins in `vo.registry.DATASETS`: ``kitti``, ``tum``, ``synthetic``, ``video`` and
+``images``.
 
 Each builds a `vo.data.sequence.SequenceSource` from the dataset-specific keys of a data
 config (``conf/data/<name>.yaml``); the window, batching and cache keys are the data
@@ -14,6 +15,7 @@ from pathlib import Path
 from vo.data.kitti import KittiSource
 from vo.data.sequence import Sequence
 from vo.data.tum import TumSource
+from vo.data.video import ImageFolderSource, VideoSource
 from vo.errors import ConfigError
 from vo.registry import DATASETS
 
@@ -93,3 +95,15 @@ def synthetic(
     if layout == "kitti":
         return SyntheticSource(KittiSource(path, camera="image_2"), held_out)
     return SyntheticSource(TumSource(path), held_out)
+
+
+@DATASETS.register("video", "a video file (OpenCV VideoCapture), no ground truth: vo.eval only")
+def video(path: str, intrinsics: Seq[float] | None, fps: float | None) -> VideoSource:
+    """One video; see `vo.data.video` for its timestamps and default intrinsics."""
+    return VideoSource(path, intrinsics, fps)
+
+
+@DATASETS.register("images", "a folder of PNG/JPEG frames, no ground truth: vo.eval only")
+def images(path: str, intrinsics: Seq[float] | None, fps: float) -> ImageFolderSource:
+    """One folder of frames in name order; see `vo.data.video` for their timestamps."""
+    return ImageFolderSource(path, intrinsics, fps)

@@ -28,6 +28,8 @@ class Sequence:
         image_size: native ``(height, width)`` in pixels; every frame must have it.
         grey: whether the images are single-channel (replicated to RGB on loading).
         dropped: listed frames left out for lack of a ground-truth pose (TUM association).
+        video: the video file the frames are decoded from, in order (`vo.data.video`), or
+            ``None``; a video sequence has no frame files (``frames`` is empty).
     """
 
     name: str
@@ -39,9 +41,10 @@ class Sequence:
     image_size: tuple[int, int]
     grey: bool
     dropped: int = 0
+    video: Path | None = None
 
     def __len__(self) -> int:
-        return len(self.frames)
+        return len(self.stamps)
 
 
 class SequenceSource(Protocol):

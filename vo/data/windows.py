@@ -20,9 +20,10 @@ from torch.utils.data import Dataset
 
 from vo.data.augment import WindowAugment
 from vo.data.cache import open_frames
-from vo.data.images import load_frame, normalise, scale_intrinsics, to_unit
+from vo.data.images import load_frame, normalise, resize_image, scale_intrinsics, to_unit
 from vo.data.sampling import draw_generator
 from vo.data.sequence import Sequence
+from vo.data.video import VideoReader
 from vo.errors import ConfigError, DataError
 
 
@@ -246,11 +247,13 @@ class WindowDataset(Dataset):
             for s in self.sequences
         ]
         self._maps: dict[int, np.ndarray] = {}
+        self._readers: dict[int, VideoReader] = {}
 
     def __getstate__(self) -> dict[str, Any]:
-        # Memory maps are reopened in each worker instead of being pickled (which copies).
+        # Memory maps and videos are reopened in each worker instead of being pickled.
         state = self.__dict__.copy()
         state["_maps"] = {}
+        state["_readers"] = {}
         return state
 
     def __len__(self) -> int:
@@ -269,6 +272,13 @@ class WindowDataset(Dataset):
                 self._maps[sequence] = open_frames(self.cache_files[sequence])
             return np.asarray(self._maps[sequence][idx])
         seq = self.sequences[sequence]
+        if seq.video is not None:
+            if sequence not in self._readers:
+                self._readers[sequence] = VideoReader(seq.video, len(seq))
+            reader = self._readers[sequence]
+            return np.stack(
+                [resize_image(reader.read(int(i)), self.height, self.width) for i in idx]
+            )
         return np.stack(
             [
                 load_frame(seq.frames[i], seq.grey, seq.image_size, self.height, self.width)
