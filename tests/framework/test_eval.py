@@ -22,8 +22,10 @@ import torch
 import yaml
 from hydra import compose, initialize_config_module
 from omegaconf import DictConfig
+from scipy.spatial.transform import Rotation
 
 from tests.commands import run_module, run_train, train_env
+from tests.framework.untrained import save_untrained
 from vo.errors import ConfigError
 from vo.eval import (
     data_overrides,
@@ -34,6 +36,7 @@ from vo.eval import (
 )
 from vo.metrics import kitti_drift
 from vo.posefile import read_kitti_poses, read_trajectory
+from vo.results import sequence_mean, summary_table
 
 evo_metrics = pytest.importorskip("evo.core.metrics")
 from evo.tools import file_interface  # noqa: E402
@@ -318,6 +321,92 @@ class _Payload:
 
     def __reduce__(self) -> tuple[object, tuple[str, str]]:
         return (open, (str(self.marker), "w"))
+
+
+@pytest.mark.slow
+def test_eval_prints_pooled_and_mean_results_and_the_constant_velocity_baseline(
+    tmp_path: Path,
+) -> None:
+    """The summary that training prints, with both averages labelled and the baseline;
+    every number checked against the written files and an independent baseline."""
+    ckpt = save_untrained(tmp_path / "tiny.ckpt")
+    run = Trained(ckpt, train_env(tmp_path / "outputs", tmp_path / "cache"))
+    out = tmp_path / "eval"
+    data = ["data=synthetic", "data.sequences=3", "data.frames=260", "data.held_out=2"]
+    proc = evaluate(run, out, *data, "data.num_workers=0", "plots=false")
+    metrics = metrics_of(out)
+    per_seq = metrics["sequences"]
+    assert list(per_seq) == ["01", "02"] and all(m["segments"] > 0 for m in per_seq.values())
+    mean_t = (per_seq["01"]["t_rel"] + per_seq["02"]["t_rel"]) / 2
+    assert metrics["mean"]["t_rel"] == pytest.approx(mean_t, rel=1e-12)
+    assert metrics["pooled"]["t_rel"] != pytest.approx(mean_t, rel=1e-6)  # two averages
+    # The baseline, by hand: the training sequence's mean motion, chained from gt[0].
+    root = Path(config_of(out)["data"]["root"])
+    train = read_kitti_poses(root / "poses/00.txt").poses
+    rel = np.linalg.inv(train[:-1]) @ train[1:]
+    motion = np.eye(4)
+    motion[:3, :3] = Rotation.from_rotvec(
+        Rotation.from_matrix(rel[:, :3, :3]).as_rotvec().mean(axis=0)
+    ).as_matrix()
+    motion[:3, 3] = rel[:, :3, 3].mean(axis=0)
+    for name in ("01", "02"):
+        gt = evo_kitti(out / f"trajectories/{name}_gt.txt")
+        base = [gt[0]]
+        for _ in range(len(gt) - 1):
+            base.append(base[-1] @ motion)
+        expected = kitti_drift(gt, np.stack(base))
+        got = metrics["baseline"]["sequences"][name]
+        assert got["t_rel"] == pytest.approx(expected.t_rel, rel=1e-6)
+        assert got["r_rel"] == pytest.approx(expected.r_rel, rel=1e-6)
+    lines = proc.stdout.splitlines()
+    header = next(line for line in lines if line.startswith("| sequence |"))
+    assert header.startswith("| sequence | t_rel (%) | baseline t_rel (%) | r_rel (deg/100m) |")
+    pooled = metrics["pooled"]
+    base_pooled = metrics["baseline"]["pooled"]
+    row = f"| all (pooled) | {pooled['t_rel']:.2f} | {base_pooled['t_rel']:.2f} |"
+    assert any(line.startswith(row) for line in lines), proc.stdout
+    mean_row = f"| mean of 2 sequences | {mean_t:.2f} |"
+    assert any(line.startswith(mean_row) for line in lines), proc.stdout
+    assert "baseline: constant velocity at the mean motion of data.train_sequences ['00']" in (
+        proc.stdout
+    )
+
+
+def test_summary_table_rows_and_missing_values() -> None:
+    results = {
+        "07": {
+            "t_rel": 3.0,
+            "r_rel": 1.0,
+            "ate": 2.0,
+            "baseline_t_rel": 30.0,
+            "baseline_r_rel": 9.0,
+            "baseline_ate": 20.0,
+        },
+        "01": {
+            "t_rel": 5.0,
+            "r_rel": float("nan"),
+            "ate": 4.0,
+            "baseline_t_rel": 50.0,
+            "baseline_r_rel": None,
+            "baseline_ate": 40.0,
+        },
+        "all": {
+            "t_rel": 4.5,
+            "r_rel": 1.0,
+            "ate": 3.5,
+            "baseline_t_rel": 45.0,
+            "baseline_r_rel": 9.0,
+            "baseline_ate": 35.0,
+        },
+    }
+    table = summary_table(results).splitlines()
+    assert table[2] == "| 07 | 3.00 | 30.00 | 1.00 | 9.00 | 2.000 | 20.000 |"
+    assert table[3] == "| 01 | 5.00 | 50.00 | – | – | 4.000 | 40.000 |"
+    assert table[4] == "| all (pooled) | 4.50 | 45.00 | 1.00 | 9.00 | 3.500 | 35.000 |"
+    # The mean is the mean of the sequences' values; "–" where a sequence has none.
+    assert table[5] == "| mean of 2 sequences | 4.00 | 40.00 | – | – | 3.000 | 30.000 |"
+    assert table[6].startswith("pooled: every 100-800 m segment")
+    assert sequence_mean(results, "t_rel") == 4.0 and sequence_mean(results, "r_rel") is None
 
 
 # --- pieces -----------------------------------------------------------------------------

@@ -14,12 +14,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-import torch
 
 from tests.commands import run_module
 from tests.data.layouts import frame_image
-from tests.tiny import TINY, compose_train
-from vo.config import to_plain
+from tests.framework.untrained import save_untrained
 from vo.data.datamodule import VODataModule
 from vo.data.video import ImageFolderSource, VideoSource, default_intrinsics
 from vo.errors import ConfigError, DataError
@@ -33,14 +31,7 @@ FRAMES = 9
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A tiny network (seq_len 4, 64x96) in the layout vo.train writes; untrained."""
-    from vo.module import VOModule
-
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.ckpt"
-    cfg = to_plain(compose_train(TINY, path.parent))
-    torch.manual_seed(0)
-    module = VOModule(cfg)
-    torch.save({"state_dict": module.state_dict(), "hyper_parameters": {"cfg": cfg}}, path)
-    return path
+    return save_untrained(tmp_path_factory.mktemp("ckpt") / "tiny.ckpt")
 
 
 def write_video(path: Path, frames: int = FRAMES, fps: float = 10.0) -> Path:
