@@ -15,9 +15,16 @@ The run folder (``hydra.run.dir``) receives, and an evaluation never overwrites:
 - ``trajectories/<seq>.txt``: the estimate, KITTI (12 numbers a row) or TUM format, which
   ``evo`` reads; ``trajectories/<seq>_gt.txt``: the ground truth of the same frames. The
   estimate starts at the first ground-truth pose (the identity for KITTI), or at the
-  identity for a sequence without ground truth;
+  identity for a sequence without ground truth, which also gets the other format as
+  ``trajectories/<seq>.<kitti|tum>.txt`` and a top view ``plots/<seq>_trajectory.png``,
+  and is not scored (``data=video`` / ``data=images``, your own footage, are such
+  sequences; they run frame by frame through `StreamingVO`);
 - ``metrics.json``: per sequence and pooled KITTI drift (devkit), ATE (``ate_align``) and
   1-frame RPE; the pooled drift averages every segment of every sequence, as the devkit;
+  ``mean``: the mean of the per-sequence values (Table 1's "Avg"); ``baseline``: the same
+  numbers for the constant-velocity baseline at the training sequences' mean motion, as
+  training reports it (``baseline_note`` says why it is absent when those sequences cannot
+  be read). Both averages and the baseline are printed (`vo.results.summary_table`);
 - ``table.md``: the paper's Table 1 layout (KITTI-like data: t_rel / r_rel per sequence and
   their mean) or Table 3 (TUM: ATE RMSE and frame count per sequence); a sequence shorter
   than 100 m has no drift segment and shows "–";

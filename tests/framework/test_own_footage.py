@@ -126,10 +126,9 @@ def test_video_errors(tmp_path: Path) -> None:
     junk.write_bytes(b"not a video" * 50)
     with pytest.raises(DataError, match=r"junk.mp4: cannot open the video"):
         VideoSource(junk).load("junk", require_poses=False)
-    empty = write_video(tmp_path / "empty.avi", frames=0)
-    if empty.stat().st_size:  # a header without frames (OpenCV writes one)
-        with pytest.raises(DataError, match=r"empty.avi: (no frame could be read|cannot open)"):
-            VideoSource(empty).load("empty", require_poses=False)
+    empty = write_video(tmp_path / "empty.avi", frames=0)  # a container without frames
+    with pytest.raises(DataError, match=r"empty.avi: no frame could be read \(expected a video"):
+        VideoSource(empty).load("empty", require_poses=False)
     video = write_video(tmp_path / "drive.avi")
     with pytest.raises(DataError, match=r"drive.avi: has no ground truth, so it can only be"):
         VideoSource(video).load("drive", require_poses=True)

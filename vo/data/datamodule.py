@@ -372,7 +372,11 @@ class VODataModule(L.LightningDataModule):
         _ = self.source
 
     def setup(self, stage: str | None = None) -> None:
-        """Load the sequences of ``stage``'s splits (all splits for ``None``)."""
+        """Load the sequences of ``stage``'s splits (all splits for ``None``).
+
+        Every frame file's header is checked first (`vo.data.headers.check_frames`): a
+        damaged, truncated or odd-sized frame stops here with a `DataError` listing them.
+        """
         for split in _STAGE_SPLITS.get(stage or "", SPLITS):
             if split in self._datasets:
                 continue
@@ -380,6 +384,17 @@ class VODataModule(L.LightningDataModule):
             # Every frame's header, before any training step (a bad frame in the middle of
             # a sequence would otherwise stop the run when the loader reaches it).
             check_frames(seqs, f"data.{split}_sequences")
+            for seq in seqs:
+                native = seq.image_size[1] / seq.image_size[0]
+                if abs(native / (self.width / self.height) - 1) > 0.05:
+                    log.warning(
+                        "%s: %dx%d frames are stretched to %dx%d (WxH; another aspect ratio)",
+                        seq.name,
+                        seq.image_size[1],
+                        seq.image_size[0],
+                        self.width,
+                        self.height,
+                    )
             # Lightning's seed_everything exports the run's seed; every rank shares it.
             seed = int(os.environ.get("PL_GLOBAL_SEED", 0))
             windows: np.ndarray | WindowDraw

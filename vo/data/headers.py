@@ -165,6 +165,8 @@ def check_frames(sequences: Seq[Sequence], what: str, progress: bool | None = No
         total=total, desc=f"checking {what} frames", unit="frame", disable=disable, leave=False
     ) as bar:
         for seq in sequences:
+            if not seq.frames:  # a video: its frames are decoded in order, not files
+                continue
             found = frame_problems(seq)
             bar.update(len(seq.frames))
             log.info("%s: %d frame headers checked, %d bad", seq.name, len(seq.frames), len(found))
