@@ -3,8 +3,9 @@
     python tools/check_dataset.py kitti /data/kitti/odometry/dataset [--camera image_0]
     python tools/check_dataset.py tum /data/tum [--max-difference 0.02] [--offset 0]
 
-Every sequence is read with the loaders training uses, and every image is decoded (skip
-that with --no-decode). The first problem ends the check with exit status 1 and a message
+Every sequence is read with the loaders training uses, and every image is decoded (with
+--no-decode only each file's header is read, as training's set-up check does: size,
+channels, truncation). The first problem ends the check with exit status 1 and a message
 naming the file, the line or value, and what was expected.
 """
 
@@ -15,6 +16,7 @@ import logging
 import sys
 from pathlib import Path
 
+from vo.data.headers import check_frames
 from vo.data.images import load_frame
 from vo.data.kitti import CAMERAS, KittiSource
 from vo.data.sequence import Sequence
@@ -22,7 +24,10 @@ from vo.data.tum import TumSource
 from vo.errors import VOError
 
 
-def _decode_all(sequence: Sequence) -> None:
+def _decode_all(sequence: Sequence, decode: bool) -> None:
+    if not decode:
+        check_frames([sequence], sequence.name, progress=False)
+        return
     height, width = sequence.image_size
     for frame in sequence.frames:
         load_frame(frame, sequence.grey, sequence.image_size, height, width)
@@ -58,8 +63,7 @@ def check(kind: str, root: Path, args: argparse.Namespace) -> list[list[str]]:
                 raise VOError(f"{root / 'sequences' / name}: no camera folder {list(cameras)}")
             for camera in present:
                 seq = KittiSource(root, camera).load(name, require_poses=False)
-                if not args.no_decode:
-                    _decode_all(seq)
+                _decode_all(seq, not args.no_decode)
                 times = (root / "sequences" / name / "times.txt").is_file()
                 note = "" if times else "no times.txt: 10 Hz assumed"
                 if seq.poses is None:
@@ -70,8 +74,7 @@ def check(kind: str, root: Path, args: argparse.Namespace) -> list[list[str]]:
         names = source.sequence_names()
         for name in names:
             seq = source.load(name, require_poses=False)
-            if not args.no_decode:
-                _decode_all(seq)
+            _decode_all(seq, not args.no_decode)
             note = "no groundtruth.txt: inference only" if seq.poses is None else ""
             rows.append(_row(seq, "rgb", len(seq) + seq.dropped, note))
     if not rows:
@@ -89,7 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--max-difference", type=float, default=0.02, help="TUM: association bound, seconds"
     )
-    parser.add_argument("--no-decode", action="store_true", help="do not decode every image")
+    parser.add_argument(
+        "--no-decode", action="store_true", help="read each image's header only (fast)"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(format="%(levelname)s: %(message)s", level=logging.WARNING)
     try:

@@ -63,8 +63,16 @@ def test_broken_copy_exits_non_zero(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert proc.stderr.strip().endswith(
         "000003.png: cannot decode image (corrupt, truncated or not an image file)"
     )
-    # Without decoding, the broken PNG is not seen; a broken pose file still is.
+    # Without decoding, the header check still finds it; a damaged image inside a complete
+    # PNG (header and end intact) is left to decoding; a broken pose file is always found.
+    assert check_dataset.main(["kitti", str(tmp_path), "--no-decode"]) == 1
+    assert "000003.png: not a PNG or JPEG image (starts with b'broken')" in capsys.readouterr().err
+    good = (tmp_path / "sequences/00/image_0/000002.png").read_bytes()
+    broken = good[:41] + bytes(len(good) - 53) + good[-12:]
+    (tmp_path / "sequences/00/image_0/000003.png").write_bytes(broken)
     assert check_dataset.main(["kitti", str(tmp_path), "--no-decode"]) == 0
+    assert check_dataset.main(["kitti", str(tmp_path)]) == 1
+    assert "000003.png: cannot decode image" in capsys.readouterr().err
     (tmp_path / "poses/00.txt").write_text("1 2 3\n")
     assert check_dataset.main(["kitti", str(tmp_path), "--no-decode"]) == 1
     assert "poses/00.txt:1: expected 12 numbers, found 3" in capsys.readouterr().err
