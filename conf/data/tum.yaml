@@ -84,10 +84,10 @@ random_offset: false
 # Training windows drawn at random instead of one every train_step frames (the paper's TUM
 # supplementary: "we randomly select 16578 short sequences as the training sequences, yet
 # the overlapped frames are reduced"). Needs train_step 1 and random_offset false.
-# Here (data=tum): the paper's 16578 windows over its 19 training sequences (29269 frames by its
-# table: 29079 11-frame windows start there), about 57% of all starts. With min_gap 2 those
-# sequences hold only 14545 windows, so the paper's count implies distinct, not spaced,
-# starts; raise min_gap with a lower count to bound the overlap further.
+# Here (data=tum): the paper's 16578 windows over its 19 training sequences (29269 frames
+# by its table: 29079 11-frame windows start there), about 57% of all starts. With min_gap 2
+# those sequences hold only 14545 windows, so the paper's count implies distinct, not
+# spaced, starts; raise min_gap with a lower count to bound the overlap further.
 train_windows:
   # Windows per epoch, shared among the training sequences in proportion to their length
   # (null: a window at every train_step-th frame, as above).

@@ -99,4 +99,3 @@ def test_a_missing_sequence_names_the_key_to_set(
         f"in data.{split}_sequences: set data.{split}_sequences to sequences present under "
         f"{kitti_mini} (e.g. data.{split}_sequences=[01,07])"
     )
-
