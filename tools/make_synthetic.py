@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from vo.data.synthetic import LAYOUTS, generate, sequence_names
-from vo.errors import VOError
+from vo.errors import VOError, report_error
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,8 +38,7 @@ def main(argv: list[str] | None = None) -> int:
             args.out, args.layout, args.sequences, args.frames, args.seed, args.height, args.width
         )
     except (VOError, FileExistsError) as err:
-        print(f"make_synthetic: {err}", file=sys.stderr)
-        return 1
+        return report_error(err)
     seconds = time.perf_counter() - start
     # TUM sequences carry one leading image without a pose (see vo.data.synthetic).
     images = args.sequences * (args.frames + (args.layout == "tum"))

@@ -432,8 +432,11 @@ def validate(cfg: Mapping[str, Any]) -> None:
     policy = cfg.get("nonfinite_loss", "raise")
     if policy not in ("raise", "skip"):
         raise ConfigError(f"nonfinite_loss={policy!r}: expected 'raise' or 'skip'")
-    root = _get(cfg, "data").get("root")
-    if _get(cfg, "data.name") != "synthetic" and (root is None or not Path(root).exists()):
+    data = _get(cfg, "data")
+    root = data.get("root")
+    # Sources read from data.path (video, images) check their own path when built.
+    has_root = "root" in data or "path" not in data
+    if has_root and data.get("name") != "synthetic" and (root is None or not Path(root).exists()):
         raise ConfigError(
             f"data.root={root!r} does not exist: set data.root to the {_get(cfg, 'data.name')} "
             "dataset folder (README, 'Real datasets', shows the expected layout)"

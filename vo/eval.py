@@ -15,9 +15,16 @@ The run folder (``hydra.run.dir``) receives, and an evaluation never overwrites:
 - ``trajectories/<seq>.txt``: the estimate, KITTI (12 numbers a row) or TUM format, which
   ``evo`` reads; ``trajectories/<seq>_gt.txt``: the ground truth of the same frames. The
   estimate starts at the first ground-truth pose (the identity for KITTI), or at the
-  identity for a sequence without ground truth;
+  identity for a sequence without ground truth, which also gets the other format as
+  ``trajectories/<seq>.<kitti|tum>.txt`` and a top view ``plots/<seq>_trajectory.png``,
+  and is not scored (``data=video`` / ``data=images``, your own footage, are such
+  sequences; they run frame by frame through `StreamingVO`);
 - ``metrics.json``: per sequence and pooled KITTI drift (devkit), ATE (``ate_align``) and
   1-frame RPE; the pooled drift averages every segment of every sequence, as the devkit;
+  ``mean``: the mean of the per-sequence values (Table 1's "Avg"); ``baseline``: the same
+  numbers for the constant-velocity baseline at the training sequences' mean motion, as
+  training reports it (``baseline_note`` says why it is absent when those sequences cannot
+  be read). Both averages and the baseline are printed (`vo.results.summary_table`);
 - ``table.md``: the paper's Table 1 layout (KITTI-like data: t_rel / r_rel per sequence and
   their mean) or Table 3 (TUM: ATE RMSE and frame count per sequence); a sequence shorter
   than 100 m has no drift segment and shows "–";
@@ -43,7 +50,6 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, OmegaConf, open_dict
-from omegaconf.errors import MissingMandatoryValue
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
@@ -52,14 +58,15 @@ from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
 from vo.data.images import normalise, to_unit
 from vo.data.windows import WindowDataset
-from vo.errors import ConfigError, reports_errors
-from vo.files import atomic_write_text
+from vo.errors import ConfigError, VOError, reports_errors
+from vo.files import atomic_write_text, existing_outputs
 from vo.metrics import (
     ALIGNMENTS,
     ErrorStats,
     KittiDrift,
     ate,
     concat_segments,
+    constant_velocity_trajectory,
     error_stats,
     kitti_drift,
     rpe,
@@ -68,9 +75,9 @@ from vo.metrics import (
 )
 from vo.models.network import BeyondTrackingNet
 from vo.module import window_poses
-from vo.plots import plot_drift, plot_trajectory, save_figure
+from vo.plots import PLANES, new_figure, plot_drift, plot_trajectory, save_figure
 from vo.posefile import write_kitti_poses, write_tum_trajectory
-from vo.results import kitti_table, tum_table
+from vo.results import POOLED, kitti_table, sequence_mean, summary_table, tum_table
 from vo.streaming import StreamingVO
 from vo.trajectory import chain_windows
 
@@ -128,20 +135,15 @@ def eval_data_config(
     if chosen is None:
         return copy.deepcopy(dict(trained))
     chosen = copy.deepcopy(cfg).data
-    try:
-        if "name" not in chosen:
-            merged = OmegaConf.merge(copy.deepcopy(dict(trained)), to_plain(chosen))
-            return to_plain(merged)
-        with open_dict(chosen):
-            for key in KEPT_FROM_CHECKPOINT:
-                if key not in overridden and key in trained:
-                    chosen[key] = copy.deepcopy(trained[key])
-        return to_plain(chosen)
-    except MissingMandatoryValue as err:
-        raise ConfigError(
-            f"{err.full_key} is not set; expected a value on the command line "
-            f"(e.g. {err.full_key}=/path/to/dataset)"
-        ) from None
+    # to_plain names every unset (???) key, such as data.root, with what to pass.
+    if "name" not in chosen:
+        merged = OmegaConf.merge(copy.deepcopy(dict(trained)), to_plain(chosen))
+        return to_plain(merged)
+    with open_dict(chosen):
+        for key in KEPT_FROM_CHECKPOINT:
+            if key not in overridden and key in trained:
+                chosen[key] = copy.deepcopy(trained[key])
+    return to_plain(chosen)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -349,7 +351,7 @@ def _drift_plots(run_dir: Path, stem: str, drift: KittiDrift) -> dict[str, str]:
 
 
 def _check_fresh(run_dir: Path) -> None:
-    earlier = [name for name in OUTPUTS if (run_dir / name).exists()]
+    earlier = existing_outputs(run_dir, OUTPUTS)
     if earlier:
         raise FileExistsError(
             f"{run_dir} already holds an evaluation ({', '.join(earlier)}); an evaluation "
@@ -441,6 +443,98 @@ def _record(
     return numbers, drift
 
 
+OTHER_FORMAT = {"kitti": "tum", "tum": "kitti"}
+"""A sequence without ground truth gets its trajectory in both formats: this is the other."""
+
+
+def plot_estimate(est: np.ndarray, plane: str = "xz", title: str | None = None) -> Any:
+    """Top view of an estimate alone (a sequence without ground truth).
+
+    Args:
+        est: ``(N, 4, 4)`` camera-to-world poses starting at the identity, in metres (up to
+            the network's scale).
+        plane: axes of the view (`vo.plots.PLANES`); ``xz`` is the ground plane of an
+            upright camera (x right, z forward).
+        title: axes title.
+    """
+    h, v = PLANES[plane]
+    figure = new_figure(6.0, 6.0)
+    axes = figure.add_subplot()
+    xyz = est[:, :3, 3]
+    axes.plot(xyz[:, h], xyz[:, v], label="estimate (no ground truth)")
+    axes.plot(xyz[:1, h], xyz[:1, v], "o", color="black", label="start")
+    axes.set_xlabel(f"{'xyz'[h]} (m)")
+    axes.set_ylabel(f"{'xyz'[v]} (m)")
+    axes.set_aspect("equal", adjustable="datalim")
+    axes.legend()
+    if title:
+        axes.set_title(title)
+    return figure
+
+
+def _record_unscored(
+    run_dir: Path, name: str, fmt: str, stamps: np.ndarray, est: np.ndarray, plots: bool
+) -> dict[str, Any]:
+    """Write the trajectory of a sequence without ground truth in both formats (and its top
+    view); return what ``metrics.json`` says of it."""
+    files = {
+        fmt: f"trajectories/{name}.txt",
+        OTHER_FORMAT[fmt]: f"trajectories/{name}.{OTHER_FORMAT[fmt]}.txt",
+    }
+    for kind, rel in files.items():
+        _write_trajectory(run_dir / rel, kind, stamps, est)
+    numbers: dict[str, Any] = {"frames": len(est), "ground_truth": False, "files": files}
+    if plots:
+        path = save_figure(plot_estimate(est, title=name), run_dir / f"plots/{name}_trajectory.png")
+        numbers["plot"] = str(path.relative_to(run_dir))
+    log.info("%s: %d frames, no ground truth to score against", name, len(est))
+    return numbers
+
+
+def baseline_motion(datamodule: VODataModule) -> tuple[np.ndarray | None, str]:
+    """The constant-velocity baseline's relative pose, as training computes it.
+
+    Returns:
+        ``(6,)`` mean relative motion of the data config's training sequences (every
+        ``stride`` frames), or ``None`` with the reason when they cannot be read (e.g. a
+        dataset folder holding only the test sequences); and a line saying which.
+    """
+    try:
+        names = datamodule.sequence_names("train")
+        motion = datamodule.mean_relative_motion()
+    except VOError as err:
+        return None, f"baseline: n/a (the training sequences' motion is needed: {err})"
+    return motion, f"baseline: constant velocity at the mean motion of data.train_sequences {names}"
+
+
+def _baseline(
+    gt: np.ndarray, motion: np.ndarray, align: str
+) -> tuple[np.ndarray, dict[str, Any], KittiDrift]:
+    """The constant-velocity trajectory over ``gt``'s frames, from ``gt[0]``, and its scores."""
+    base = gt[0] @ constant_velocity_trajectory(motion, len(gt))
+    numbers, drift = score(gt, base, align)
+    return base, numbers, drift
+
+
+def summary_results(
+    per_seq: Mapping[str, Mapping[str, Any]],
+    pooled: Mapping[str, Any],
+    baselines: Mapping[str, Mapping[str, Any]] | None,
+    pooled_baseline: Mapping[str, Any] | None,
+) -> dict[str, dict[str, Any]]:
+    """The scored sequences in `vo.results.summary_table`'s layout (training's, too)."""
+
+    def row(m: Mapping[str, Any], b: Mapping[str, Any] | None) -> dict[str, Any]:
+        out = {"t_rel": m["t_rel"], "r_rel": m["r_rel"], "ate": m["ate_rmse"]}
+        for key, name in (("t_rel", "t_rel"), ("r_rel", "r_rel"), ("ate", "ate_rmse")):
+            out[f"baseline_{key}"] = None if b is None else b[name]
+        return out
+
+    out = {s: row(m, None if baselines is None else baselines[s]) for s, m in per_seq.items()}
+    out[POOLED] = row(pooled, pooled_baseline)
+    return out
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Run one evaluation described by a composed ``eval.yaml``.
 
@@ -472,7 +566,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     fmt = dataset_format if plain["format"] == "auto" else plain["format"]
     plane = "xz" if dataset_format == "kitti" else "xy"
     dataset = datamodule.dataset(split)
-    streaming = plain["streaming"] or plain["carry_state"]
+    streaming = plain["streaming"] or plain["carry_state"] or datamodule.streamed
+    if datamodule.streamed and not (plain["streaming"] or plain["carry_state"]):
+        log.info("data=%s is read in order: running it frame by frame", data_cfg["name"])
     stream = (
         StreamingVO(module.net, datamodule.seq_len, plain["carry_state"]) if streaming else None
     )
@@ -502,9 +598,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             )
         stamps = seq.stamps[frame_idx]
         if seq.poses is None:
-            _write_trajectory(run_dir / f"trajectories/{seq.name}.txt", fmt, stamps, est)
-            per_seq[seq.name] = {"frames": len(est), "ground_truth": False}
-            log.info("%s: %d frames, no ground truth to score against", seq.name, len(est))
+            per_seq[seq.name] = _record_unscored(
+                run_dir, seq.name, fmt, stamps, est, plain["plots"]
+            )
             continue
         gt = seq.poses[frame_idx]
         est = gt[0] @ est  # start on the ground truth, so that files and plots overlay
@@ -533,9 +629,31 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             pooled["drift_plots"] = _drift_plots(run_dir, "all", drift)
         metrics["pooled"] = pooled
         scored_seqs = {s: m for s, m in per_seq.items() if m.get("ground_truth", True)}
+        metrics["mean"] = {k: sequence_mean(scored_seqs, k) for k in ("t_rel", "r_rel", "ate_rmse")}
+        motion, baseline_note = baseline_motion(datamodule)
+        baselines = pooled_baseline = None
+        if motion is not None:
+            runs = [_baseline(gt, motion, align) for gt, _ in scored]
+            baselines = {s: r[1] for s, r in zip(scored_seqs, runs, strict=True)}
+            pooled_baseline, _ = pooled_scores(
+                [(gt, r[0]) for (gt, _), r in zip(scored, runs, strict=True)],
+                [r[2] for r in runs],
+                align,
+            )
+            metrics["baseline"] = {"sequences": baselines, "pooled": pooled_baseline}
+        metrics["baseline_note"] = baseline_note
         table = results_table(scored_seqs, dataset_format, plain["label"])
         atomic_write_text(run_dir / "table.md", table)
         print(table)
+        print(summary_table(summary_results(scored_seqs, pooled, baselines, pooled_baseline)))
+        print(baseline_note)
+    unscored = [s for s, m in per_seq.items() if not m.get("ground_truth", True)]
+    if unscored:
+        files = [f for s in unscored for f in per_seq[s]["files"].values()]
+        print(
+            f"Not scored (no ground truth; metrics need it): {', '.join(unscored)}. "
+            f"Trajectories: {', '.join(files)}"
+        )
     atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     print(f"Outputs: {run_dir}")
     return metrics

@@ -39,6 +39,7 @@ from vo.errors import ConfigError, reports_errors
 from vo.files import FULL_DISK, OutputError, atomic_write_text
 from vo.module import VOModule
 from vo.posefile import write_kitti_poses
+from vo.results import summary_table
 from vo.runfolder import RunFolder
 
 log = logging.getLogger(__name__)
@@ -106,29 +107,6 @@ def _hydra_files(cfg: DictConfig, folder: RunFolder, resuming: bool) -> None:
         ".hydra/hydra.yaml", OmegaConf.to_yaml(OmegaConf.create({"hydra": hydra_cfg}))
     )
     folder.write_text(".hydra/overrides.yaml", OmegaConf.to_yaml(hydra_cfg.overrides.task))
-
-
-def format_report(results: dict[str, dict[str, float]]) -> str:
-    """A Markdown table of validation results: model against the constant-velocity baseline."""
-    lines = [
-        "| sequence | t_rel (%) | r_rel (deg/100m) | ATE (m) | baseline t_rel | "
-        "baseline r_rel | baseline ATE |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for seq, r in results.items():
-        if seq == "all":
-            continue
-        lines.append(
-            f"| {seq} | {r['t_rel']:.2f} | {r['r_rel']:.2f} | {r['ate']:.3f} | "
-            f"{r['baseline_t_rel']:.2f} | {r['baseline_r_rel']:.2f} | {r['baseline_ate']:.3f} |"
-        )
-    if "all" in results:
-        a = results["all"]
-        lines.append(
-            f"| all (pooled) | {a['t_rel']:.2f} | {a['r_rel']:.2f} | {a['ate']:.3f} | "
-            f"{a['baseline_t_rel']:.2f} | {a['baseline_r_rel']:.2f} | {a['baseline_ate']:.3f} |"
-        )
-    return "\n".join(lines)
 
 
 def _run_identity(run_dir: Path) -> tuple[str, str | None]:
@@ -224,7 +202,7 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
             for seq, (gt, est) in module.val_trajectories.items():
                 write_kitti_poses(run_dir / "trajectories" / f"{seq}_gt.txt", gt, overwrite=True)
                 write_kitti_poses(run_dir / "trajectories" / f"{seq}_est.txt", est, overwrite=True)
-            print(format_report(results))
+            print(summary_table(results))
     if trainer.is_global_zero:
         print(f"Outputs: {run_dir} (checkpoints in {run_dir / 'checkpoints'})")
     return results

@@ -59,18 +59,27 @@ def test_broken_copy_exits_non_zero(tmp_path: Path, capsys: pytest.CaptureFixtur
     proc = subprocess.run(
         [sys.executable, str(TOOL), "kitti", str(tmp_path)], capture_output=True, text=True
     )
-    assert proc.returncode == 1
+    assert proc.returncode == 2  # bad input, as every command exits on it
     assert proc.stderr.strip().endswith(
-        "000003.png: cannot decode image (corrupt, truncated or not an image file)"
+        "000003.png: cannot decode image (corrupt, truncated or not an image file) "
+        "[VO_VERBOSE=1 shows the traceback]"
     )
-    # Without decoding, the broken PNG is not seen; a broken pose file still is.
+    # Without decoding, the header check still finds it; a damaged image inside a complete
+    # PNG (header and end intact) is left to decoding; a broken pose file is always found.
+    assert check_dataset.main(["kitti", str(tmp_path), "--no-decode"]) == 2
+    assert "000003.png: not a PNG or JPEG image (starts with b'broken')" in capsys.readouterr().err
+    good = (tmp_path / "sequences/00/image_0/000002.png").read_bytes()
+    broken = good[:41] + bytes(len(good) - 53) + good[-12:]
+    (tmp_path / "sequences/00/image_0/000003.png").write_bytes(broken)
     assert check_dataset.main(["kitti", str(tmp_path), "--no-decode"]) == 0
+    assert check_dataset.main(["kitti", str(tmp_path)]) == 2
+    assert "000003.png: cannot decode image" in capsys.readouterr().err
     (tmp_path / "poses/00.txt").write_text("1 2 3\n")
-    assert check_dataset.main(["kitti", str(tmp_path), "--no-decode"]) == 1
+    assert check_dataset.main(["kitti", str(tmp_path), "--no-decode"]) == 2
     assert "poses/00.txt:1: expected 12 numbers, found 3" in capsys.readouterr().err
 
 
 def test_empty_root(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "sequences").mkdir()
-    assert check_dataset.main(["kitti", str(tmp_path)]) == 1
+    assert check_dataset.main(["kitti", str(tmp_path)]) == 2
     assert "no sequences found" in capsys.readouterr().err

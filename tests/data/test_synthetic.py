@@ -430,7 +430,7 @@ def test_cli_writes_a_tiny_set(tmp_path: Path) -> None:
     assert "frames/s" in done.stdout
     assert len(list((out / "synthetic_room_00" / "rgb").iterdir())) == 3
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert again.returncode == 1 and "not an empty folder" in again.stderr
+    assert again.returncode == 2 and "not an empty folder" in again.stderr
 
 
 # --------------------------------------------------------------------------------------
