@@ -47,6 +47,9 @@ STREAM = {
     "ms_per_frame_at_60", "memory_at_60", "state_bytes_flat",
 }  # fmt: skip
 METRIC = {"ours", "reference_timing", "speedup", "target", "met"}
+METRIC_CLI = {
+    "wall", "cpu", "baseline_wall", "baseline_cpu", "ratio_wall", "ratio_cpu", "target", "met",
+}  # fmt: skip
 SYNTHETIC = {"what", "layout", "size", "frames", "frames_per_s", "seconds"}
 
 
@@ -67,6 +70,12 @@ def records() -> list[dict[str, Any]]:
 
 def _by_prefix(records: list[dict[str, Any]], prefix: str) -> list[dict[str, Any]]:
     return [r for r in records if r["bench"] == prefix or r["bench"].startswith(prefix + "/")]
+
+
+def records_by(records: list[dict[str, Any]], name: str) -> dict[str, Any]:
+    """The one record called ``name``."""
+    (record,) = [r for r in records if r["bench"] == name]
+    return record
 
 
 def _has(record: dict[str, Any], fields: set[str]) -> None:
@@ -179,6 +188,18 @@ def test_metric_and_synthetic_records(records: list[dict]) -> None:
         names = ["metrics/kitti_drift", "metrics/ate_sim3", "metrics/rpe_1_frame"]
         for record in _section(records, "metrics", names, METRIC):
             assert record["config"]["poses"] == 1200
+    if not _skipped(records, "metrics.cli"):
+        names = ["metrics.cli/kitti", "metrics.cli/ate", "metrics.cli/rpe"]
+        for record in _section(records, "metrics.cli", names, METRIC_CLI):
+            for key in ("wall", "cpu", "baseline_wall", "baseline_cpu"):
+                _timing(record[key])
+                assert record[key]["repeats"] == record["config"]["rounds"] == 3
+            # One baseline serves every command: the runs are interleaved in one loop.
+            assert (
+                record["baseline_wall"] == records_by(records, "metrics.cli/kitti")["baseline_wall"]
+            )
+            ratio = record["wall"]["median_ms"] / record["baseline_wall"]["median_ms"]
+            assert record["ratio_wall"] == pytest.approx(ratio, abs=1e-3)
     synthetic = _by_prefix(records, "synthetic")
     assert len(synthetic) == 6
     for record in synthetic:

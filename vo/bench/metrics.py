@@ -10,6 +10,12 @@ frame scanned, one segment at a time). Times are medians of several repeats afte
 warm-up run (minimum and maximum beside them), in ms; the targets are judged on medians.
 Targets (full KITTI 00): drift under 50 ms; ATE no slower than evo; RPE at least 10 times
 faster than evo.
+
+`bench_metrics_cli` times the command line as a user meets it: ``python -m vo.metrics
+kitti|ate|rpe`` on the full KITTI 00 files as whole processes (interpreter start, imports,
+reading both files, the metric, the JSON), interleaved round by round with ``python -c
+"import numpy"``, the least any numpy command costs. Target: each command at most
+`CLI_TARGET` times that baseline (medians of wall time; CPU time beside it).
 """
 
 from __future__ import annotations
@@ -17,12 +23,16 @@ from __future__ import annotations
 import copy
 import math
 import os
+import resource
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from vo.bench.harness import RunOptions, environment, time_work
+from vo.bench.harness import RunOptions, Timing, environment, time_work
 from vo.metrics.ate import ate
 from vo.metrics.kitti import DEVKIT_LENGTHS, DEVKIT_STEP, kitti_drift
 from vo.metrics.rpe import rpe
@@ -37,6 +47,16 @@ DRIFT_TARGET_MS = 50.0
 
 RPE_TARGET_SPEEDUP = 10.0
 """1-frame RPE must be at least this many times faster than evo's."""
+
+CLI_TARGET = 1.6
+"""Each ``python -m vo.metrics`` command may take at most this many times
+``python -c "import numpy"`` as a whole process."""
+
+CLI_COMMANDS = ("kitti", "ate", "rpe")
+"""The subcommands `bench_metrics_cli` times (each with its default options)."""
+
+CLI_BASELINE = ("-c", "import numpy")
+"""The baseline process: the interpreter and numpy, nothing else."""
 
 QUICK_POSES = 1200
 """Poses of KITTI 00 the quick mode uses (about 1 km: every drift length has segments)."""
@@ -84,12 +104,10 @@ def bench_metrics(options: RunOptions) -> list[dict[str, object]]:
         ``{"bench": "metrics", "skipped": reason}`` when the KITTI 00 files or evo are
         absent (the numbers only mean something on those files, beside evo).
     """
-    root = shared_data()
-    gt_path, est_path = root / KITTI_GT, root / KITTI_EST
-    for path in (gt_path, est_path):
-        if not path.is_file():
-            reason = f"{path} is absent; set VO_SHARED_DATA to the folder holding trajectories/"
-            return [{"bench": "metrics", "skipped": reason}]
+    files = _kitti_files()
+    if isinstance(files, str):
+        return [{"bench": "metrics", "skipped": files}]
+    gt_path, est_path = files
     try:
         from evo.core import metrics as evo_metrics
         from evo.core.trajectory import PosePath3D
@@ -175,3 +193,104 @@ def bench_metrics(options: RunOptions) -> list[dict[str, object]]:
             }
         )
     return results
+
+
+def _kitti_files() -> tuple[Path, Path] | str:
+    """The KITTI 00 ground truth and estimate, or the reason they are absent."""
+    root = shared_data()
+    gt_path, est_path = root / KITTI_GT, root / KITTI_EST
+    for path in (gt_path, est_path):
+        if not path.is_file():
+            return f"{path} is absent; set VO_SHARED_DATA to the folder holding trajectories/"
+    return gt_path, est_path
+
+
+def run_process(argv: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float]:
+    """Run ``argv`` in ``cwd`` to its end; its wall time and CPU time (user + system), in
+    seconds.
+
+    Raises:
+        RuntimeError: when the process fails (its stderr's end in the message).
+    """
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    done = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} exited with {done.returncode}: {done.stderr[-2000:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def bench_metrics_cli(options: RunOptions) -> list[dict[str, object]]:
+    """Whole-process times of ``python -m vo.metrics kitti|ate|rpe`` on KITTI 00 against
+    ``python -c "import numpy"``, interleaved.
+
+    Each round runs the baseline and the three commands once, in an order rotated from
+    round to round (a slow spell of the machine then does not always hit the same one),
+    after one untimed round (bytecode caches, the files in the page cache). The processes
+    run in this repository's root and import its ``vo`` (``-m`` puts the working folder
+    first on the path).
+
+    Args:
+        options: ``quick`` runs 3 timed rounds instead of 15 (always the full files: the
+            target is about them).
+
+    Returns:
+        One dict per command: ``bench`` (``metrics.cli/<command>``), ``config``, ``env``,
+        ``wall`` and ``cpu`` timings of the command and of the baseline (``baseline_wall``,
+        ``baseline_cpu``), ``ratio_wall`` and ``ratio_cpu`` (median over median),
+        ``target`` and ``met`` (on ``ratio_wall``); or one ``skipped`` record without the
+        files.
+    """
+    files = _kitti_files()
+    if isinstance(files, str):
+        return [{"bench": "metrics.cli", "skipped": files}]
+    gt_path, est_path = files
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), env.get("PYTHONPATH", "")) if p)
+    python = sys.executable
+    argvs = {"baseline": [python, *CLI_BASELINE]} | {
+        name: [python, "-m", "vo.metrics", name, "--gt", str(gt_path), "--est", str(est_path)]
+        for name in CLI_COMMANDS
+    }
+    names = list(argvs)
+    rounds = 3 if options.quick else 15
+    wall: dict[str, list[float]] = {n: [] for n in names}
+    cpu: dict[str, list[float]] = {n: [] for n in names}
+    for r in range(rounds + 1):
+        order = names[r % len(names) :] + names[: r % len(names)]
+        for name in order:
+            w, c = run_process(argvs[name], env, REPO)
+            if r > 0:  # round 0 is the warm-up
+                wall[name].append(w)
+                cpu[name].append(c)
+    timings = {n: (Timing.of(wall[n], warmup=1), Timing.of(cpu[n], warmup=1)) for n in names}
+    base_wall, base_cpu = timings["baseline"]
+    records: list[dict[str, object]] = []
+    for name in CLI_COMMANDS:
+        ours_wall, ours_cpu = timings[name]
+        ratio = ours_wall.median_ms / base_wall.median_ms
+        records.append(
+            {
+                "bench": f"metrics.cli/{name}",
+                "config": {
+                    "command": f"python -m vo.metrics {name} --gt {KITTI_GT} --est {KITTI_EST}",
+                    "baseline": "python "
+                    + " ".join(repr(a) if " " in a else a for a in CLI_BASELINE),
+                    "rounds": rounds,
+                    "options": options.record(),
+                },
+                "env": environment(torch.device("cpu")),
+                "wall": ours_wall.record(),
+                "cpu": ours_cpu.record(),
+                "baseline_wall": base_wall.record(),
+                "baseline_cpu": base_cpu.record(),
+                "ratio_wall": round(ratio, 3),
+                "ratio_cpu": round(ours_cpu.median_ms / base_cpu.median_ms, 3),
+                "target": f"<= {CLI_TARGET:g}x the baseline (wall, medians)",
+                "met": bool(ratio <= CLI_TARGET),
+            }
+        )
+    return records

@@ -62,9 +62,10 @@ def run(sections: Sequence[str], options: RunOptions) -> Iterator[dict[str, Any]
 
             yield from bench_streaming(options)
         elif section == "metrics":
-            from vo.bench.metrics import bench_metrics
+            from vo.bench.metrics import bench_metrics, bench_metrics_cli
 
             yield from bench_metrics(options)
+            yield from bench_metrics_cli(options)
         elif section == "synthetic":
             yield from _synthetic(options)
         else:

@@ -8,8 +8,8 @@ A learned model has to beat this. The 6-vector is ``[t_x, t_y, t_z, w_x, w_y, w_
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from vo.metrics.rotation import matrix_to_rotvec, rotvec_to_matrix
 from vo.metrics.validation import as_poses
 
 
@@ -32,7 +32,7 @@ def constant_velocity_trajectory(relative: np.ndarray, num_poses: int) -> np.nda
     if num_poses < 1:
         raise ValueError(f"num_poses is {num_poses}; expected at least 1")
     k = np.arange(num_poses, dtype=np.float64)[:, None]
-    rotations = Rotation.from_rotvec(k * relative[3:]).as_matrix()
+    rotations = rotvec_to_matrix(k * relative[3:])
     steps = rotations @ relative[:3]
     poses = np.tile(np.eye(4), (num_poses, 1, 1))
     poses[:, :3, :3] = rotations
@@ -53,5 +53,5 @@ def mean_relative_pose(poses: np.ndarray) -> np.ndarray:
     if poses.shape[0] < 2:
         raise ValueError(f"trajectory has {poses.shape[0]} pose; expected at least 2")
     relative = np.linalg.inv(poses[:-1]) @ poses[1:]
-    rotvec = Rotation.from_matrix(relative[:, :3, :3]).as_rotvec()
+    rotvec = matrix_to_rotvec(relative[:, :3, :3])
     return np.concatenate([relative[:, :3, 3], rotvec], axis=1).mean(axis=0)

@@ -3,7 +3,8 @@
 For a pair of frames ``(i, j)`` the error pose is ``E = inv(inv(G_i) G_j) (inv(P_i) P_j)``
 with the SE(3) inverse ``[R^T, -R^T t]`` (evo's ``relative_se3``); the translation error is
 ``|t(E)|`` in metres and the rotation error the angle of ``R(E)`` in degrees (scipy's
-``Rotation.from_matrix(...).as_rotvec()`` norm, as evo's ``so3_log_angle``).
+``Rotation.from_matrix(...).as_rotvec()`` norm, as evo's ``so3_log_angle``; computed by
+`vo.metrics.rotation.rotation_angle`, the same bits without importing scipy).
 
 Pairs are evo's "consecutive pairs" (its default): for a delta in frames, ``(0, d), (d,
 2d), ...``; for a delta in metres, the path is walked from frame 0, the step lengths summed
@@ -17,9 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from vo.metrics.ate import align_estimate
+from vo.metrics.rotation import rotation_angle
 from vo.metrics.stats import ErrorStats, error_stats
 from vo.metrics.validation import as_poses
 
@@ -133,7 +134,7 @@ def relative_errors(
     trans = np.linalg.norm(error[:, :3, 3], axis=1)
     if error.shape[0] == 0:
         return trans, np.zeros(0)
-    angle = np.linalg.norm(Rotation.from_matrix(error[:, :3, :3]).as_rotvec(), axis=1)
+    angle = rotation_angle(error[:, :3, :3])
     return trans, np.rad2deg(angle)
 
 

@@ -42,9 +42,24 @@ def error_stats(errors: np.ndarray) -> ErrorStats:
     return ErrorStats(
         rmse=math.sqrt(float(np.mean(values * values))),
         mean=float(np.mean(values)),
-        median=float(np.median(values)),
+        median=sorted_median(values),
         std=float(np.std(values)),
         min=float(values[0]),
         max=float(values[-1]),
         count=int(values.size),
     )
+
+
+def sorted_median(values: np.ndarray) -> float:
+    """``np.median`` of sorted ``(K,)`` values, ``K >= 1``, bit for bit (the middle value or
+    the mean of the middle two; NaN if any is NaN, which sorts last).
+
+    ``np.median`` imports ``numpy.ma`` on its first call, which costs a whole-process
+    metrics command (``python -m vo.metrics``) more than its computation.
+    """
+    n = values.size
+    if math.isnan(values[-1]):
+        return math.nan
+    if n % 2:
+        return float(values[n // 2])
+    return float((values[n // 2 - 1] + values[n // 2]) / 2)
