@@ -2,12 +2,15 @@
 
     python tools/bench.py [--quick] [--only model,data,streaming,metrics,synthetic]
                           [--device cpu|cuda] [--bf16] [--channels-last] [--compile]
-                          [--threads N]
+                          [--threads N] [--profile]
 
 Prints one JSON object a line, each with its ``config`` and ``env`` (see
 `vo.bench.harness`); progress goes to stderr. ``--quick`` runs tiny sizes in seconds
 (the test suite runs it). Without it the paper-size model case dominates: on a 2-core CPU
 the whole run takes about ten minutes (batch 1 and one repeat there; the records say so).
+
+``--profile`` prints torch.profiler tables of default training steps instead (the parts
+and the top operators; `vo.bench.profile`).
 """
 
 from __future__ import annotations
@@ -42,6 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--threads", type=int, default=None, help="torch intra-op threads (default: torch's)"
     )
+    parser.add_argument(
+        "--profile",
+        action="store_true",
+        help="print profiler tables of default training steps instead of records",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(message)s")
     try:
@@ -65,6 +73,11 @@ def main(argv: list[str] | None = None) -> int:
             "--compile on CPU: inductor compiles every stage with the C++ compiler; this "
             "takes minutes even for the quick sizes"
         )
+    if args.profile:
+        from vo.bench.profile import run_profiles
+
+        print(run_profiles(options), flush=True)
+        return 0
     for record in run(sections, options):
         print(json.dumps(record, allow_nan=False), flush=True)
     return 0

@@ -28,7 +28,7 @@ from omegaconf import OmegaConf
 
 from vo.errors import ConfigError
 
-SECTIONS = ("model", "data", "streaming", "metrics", "synthetic")
+SECTIONS = ("model", "precision", "data", "streaming", "metrics", "synthetic")
 """The benchmark sections, in the order `tools/bench.py` runs them."""
 
 CASES = {"default": [], "paper": ["+experiment=kitti_paper"]}
@@ -185,16 +185,20 @@ def environment(device: torch.device) -> dict[str, Any]:
     }
 
 
-def compose_run(overrides: Sequence[str] = ()) -> dict[str, Any]:
-    """``conf/train.yaml`` with ``overrides``: its resolved ``model``, ``loss`` and ``data``.
+RUN_GROUPS = ("model", "loss", "data", "optim")
+"""The groups of a composed run that `compose_run` resolves."""
 
-    Only these three groups are resolved (the run's output paths need a Hydra run).
+
+def compose_run(overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """``conf/train.yaml`` with ``overrides``: its resolved `RUN_GROUPS` and the trainer's
+    ``gradient_clip_val`` (under ``clip``).
+
+    Only these are resolved (the run's output paths need a Hydra run).
     """
     with initialize_config_module("vo.conf", version_base="1.3"):
         cfg = compose("train", overrides=list(overrides))
-    return {
-        key: OmegaConf.to_container(cfg[key], resolve=True) for key in ("model", "loss", "data")
-    }
+    groups = {key: OmegaConf.to_container(cfg[key], resolve=True) for key in RUN_GROUPS}
+    return groups | {"clip": cfg.trainer.gradient_clip_val}
 
 
 def rate(count: float, ms: float) -> float:

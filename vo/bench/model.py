@@ -93,6 +93,9 @@ class ModelCase:
         batch: windows per batch (the configured one unless ``note`` says otherwise).
         repeats, warmup: timed and untimed runs of each measurement.
         note: how the case departs from its config (smaller batch, fewer repeats).
+        optim: the resolved ``optim`` config (Adam's settings; the precision benchmark
+            steps the optimiser).
+        clip: the trainer's ``gradient_clip_val`` (None or 0: no clipping).
     """
 
     name: str
@@ -105,6 +108,8 @@ class ModelCase:
     repeats: int
     warmup: int
     note: list[str] = field(default_factory=list)
+    optim: dict[str, Any] = field(default_factory=dict)
+    clip: float | None = None
 
     def record(self) -> dict[str, Any]:
         """The configuration as a JSON-able dict."""
@@ -117,6 +122,8 @@ class ModelCase:
             "repeats": self.repeats,
             "warmup": self.warmup,
             "note": "; ".join(self.note),
+            "optim": self.optim,
+            "clip": self.clip,
         }
 
 
@@ -155,6 +162,8 @@ def model_cases(options: RunOptions) -> list[ModelCase]:
                     repeats,
                     warmup,
                     note,
+                    cfg["optim"],
+                    cfg["clip"],
                 )
             )
     return cases
@@ -297,7 +306,8 @@ def time_stage(
     return Timing.of(forward_s, warmup), Timing.of(backward_s, warmup)
 
 
-def _gflop(run: Callable[[], object]) -> float:
+def gflop_of(run: Callable[[], object]) -> float:
+    """GFLOP (convolutions and matrix products) that ``run()`` does, by FlopCounterMode."""
     counter = FlopCounterMode(display=False)
     with counter:
         run()
@@ -314,7 +324,7 @@ def count_gflop(case: ModelCase) -> dict[str, Any]:
         inputs = Inputs.random(case, meta)
     plain = RunOptions(device="meta")
     counts: dict[str, Any] = {
-        "step": _gflop(lambda: _step(net, loss, inputs, plain)),
+        "step": gflop_of(lambda: forward_backward(net, loss, inputs, plain)),
         "stages": {},
     }
     for name, stage in stages(net, loss, inputs, plain).items():
@@ -324,12 +334,14 @@ def count_gflop(case: ModelCase) -> dict[str, Any]:
         forward = counter.get_total_flops() / 1e9
         counts["stages"][name] = {
             "forward": forward,
-            "backward": _gflop(partial(_backward, outputs)),
+            "backward": gflop_of(partial(_backward, outputs)),
         }
     return counts
 
 
-def _step(net: BeyondTrackingNet, loss: nn.Module, inputs: Inputs, options: RunOptions) -> None:
+def forward_backward(
+    net: BeyondTrackingNet, loss: nn.Module, inputs: Inputs, options: RunOptions
+) -> None:
     """One training step without the optimiser: forward, loss, backward."""
     net.zero_grad(set_to_none=True)
     with autocast(options):
@@ -378,7 +390,9 @@ def bench_case(case: ModelCase, options: RunOptions) -> dict[str, Any]:
 
     inference = time_work(infer, case.repeats, device, warmup)
     net.train()
-    step = time_work(partial(_step, net, loss, inputs, options), case.repeats, device, warmup)
+    step = time_work(
+        partial(forward_backward, net, loss, inputs, options), case.repeats, device, warmup
+    )
     for part in parts.values():
         part["share_of_step"] = round(part["ms"] / step.median_ms, 4)
     frames = case.batch * (case.seq_len - 1)
@@ -454,7 +468,7 @@ def consumption(options: RunOptions) -> dict[str, dict[str, Any]]:
             continue
         net, loss, inputs = build_case(case, options)
         step = time_work(
-            partial(_step, net, loss, inputs, options),
+            partial(forward_backward, net, loss, inputs, options),
             max(1, case.repeats // 2),
             device,
             case.warmup,

@@ -53,6 +53,10 @@ def run(sections: Sequence[str], options: RunOptions) -> Iterator[dict[str, Any]
             for record in bench_model(options):
                 model_records.append(record)
                 yield record
+        elif section == "precision":
+            from vo.bench.precision import bench_precision
+
+            yield from bench_precision(options)
         elif section == "data":
             from vo.bench.data import bench_data
 
