@@ -15,6 +15,8 @@ import torch
 from tests.commands import REPO, run_python
 from vo.bench.harness import SECTIONS, RunOptions, Timing, autocast, time_work
 from vo.bench.model import bench_model, build_case, model_cases
+from vo.bench.precision import PRECISIONS, intra_op_threads
+from vo.bench.profile import PARTS, PROFILED_STEPS, run_profiles
 from vo.bench.runner import parse_sections
 from vo.bench.streaming import state_bytes
 from vo.errors import ConfigError
@@ -148,6 +150,43 @@ def test_model_records_have_the_step_the_stages_and_flops(records: list[dict]) -
     (targets,) = _by_prefix(records, "model.targets")
     assert targets["bench"] == "model.targets/default"
     _has(targets, TARGETS)
+
+
+@pytest.mark.slow
+def test_precision_records_compare_every_variant_with_float32(records: list[dict]) -> None:
+    names = ["precision/default/full", "precision/default/tracking"]
+    for record in _section(records, "precision", names, {"precisions", "baseline", "fastest"}):
+        assert record["baseline"] == "float32"
+        assert list(record["precisions"]) == list(PRECISIONS)
+        assert record["config"]["step"] == "forward+loss+backward+clip+adam"
+        base = record["precisions"]["float32"]
+        assert base["ratio_to_float32"] == 1.0 and base["paired_ratio_to_float32"] == 1.0
+        for name, variant in record["precisions"].items():
+            _timing(variant["step"])
+            ratio = variant["step"]["median_ms"] / base["step"]["median_ms"]
+            assert variant["ratio_to_float32"] == pytest.approx(ratio, abs=1e-4)
+            # Same weights and batch: only the bf16 variants' first loss may differ.
+            if not PRECISIONS[name].bf16:
+                assert variant["first_loss"] == base["first_loss"]
+
+
+def test_intra_op_threads_are_restored() -> None:
+    before = torch.get_num_threads()
+    with intra_op_threads(1):
+        assert torch.get_num_threads() == 1
+    with intra_op_threads(None):
+        assert torch.get_num_threads() == before
+    assert torch.get_num_threads() == before
+
+
+@pytest.mark.slow
+def test_profile_tables_name_every_part() -> None:
+    text = run_profiles(RunOptions(quick=True))
+    for case in ("default/full", "default/tracking"):
+        assert f"== {case}: {PROFILED_STEPS} profiled steps" in text
+    for part in PARTS:
+        assert part in text
+    assert "aten::" in text  # the operator table
 
 
 @pytest.mark.slow
