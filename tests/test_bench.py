@@ -15,6 +15,8 @@ import torch
 from tests.commands import REPO, run_python
 from vo.bench.harness import SECTIONS, RunOptions, Timing, autocast, time_work
 from vo.bench.model import bench_model, build_case, model_cases
+from vo.bench.precision import PRECISIONS, intra_op_threads
+from vo.bench.profile import PARTS, PROFILED_STEPS, run_profiles
 from vo.bench.runner import parse_sections
 from vo.bench.streaming import state_bytes
 from vo.errors import ConfigError
@@ -47,6 +49,9 @@ STREAM = {
     "ms_per_frame_at_60", "memory_at_60", "state_bytes_flat",
 }  # fmt: skip
 METRIC = {"ours", "reference_timing", "speedup", "target", "met"}
+METRIC_CLI = {
+    "wall", "cpu", "baseline_wall", "baseline_cpu", "ratio_wall", "ratio_cpu", "target", "met",
+}  # fmt: skip
 SYNTHETIC = {"what", "layout", "size", "frames", "frames_per_s", "seconds"}
 
 
@@ -67,6 +72,12 @@ def records() -> list[dict[str, Any]]:
 
 def _by_prefix(records: list[dict[str, Any]], prefix: str) -> list[dict[str, Any]]:
     return [r for r in records if r["bench"] == prefix or r["bench"].startswith(prefix + "/")]
+
+
+def records_by(records: list[dict[str, Any]], name: str) -> dict[str, Any]:
+    """The one record called ``name``."""
+    (record,) = [r for r in records if r["bench"] == name]
+    return record
 
 
 def _has(record: dict[str, Any], fields: set[str]) -> None:
@@ -142,6 +153,43 @@ def test_model_records_have_the_step_the_stages_and_flops(records: list[dict]) -
 
 
 @pytest.mark.slow
+def test_precision_records_compare_every_variant_with_float32(records: list[dict]) -> None:
+    names = ["precision/default/full", "precision/default/tracking"]
+    for record in _section(records, "precision", names, {"precisions", "baseline", "fastest"}):
+        assert record["baseline"] == "float32"
+        assert list(record["precisions"]) == list(PRECISIONS)
+        assert record["config"]["step"] == "forward+loss+backward+clip+adam"
+        base = record["precisions"]["float32"]
+        assert base["ratio_to_float32"] == 1.0 and base["paired_ratio_to_float32"] == 1.0
+        for name, variant in record["precisions"].items():
+            _timing(variant["step"])
+            ratio = variant["step"]["median_ms"] / base["step"]["median_ms"]
+            assert variant["ratio_to_float32"] == pytest.approx(ratio, abs=1e-4)
+            # Same weights and batch: only the bf16 variants' first loss may differ.
+            if not PRECISIONS[name].bf16:
+                assert variant["first_loss"] == base["first_loss"]
+
+
+def test_intra_op_threads_are_restored() -> None:
+    before = torch.get_num_threads()
+    with intra_op_threads(1):
+        assert torch.get_num_threads() == 1
+    with intra_op_threads(None):
+        assert torch.get_num_threads() == before
+    assert torch.get_num_threads() == before
+
+
+@pytest.mark.slow
+def test_profile_tables_name_every_part() -> None:
+    text = run_profiles(RunOptions(quick=True))
+    for case in ("default/full", "default/tracking"):
+        assert f"== {case}: {PROFILED_STEPS} profiled steps" in text
+    for part in PARTS:
+        assert part in text
+    assert "aten::" in text  # the operator table
+
+
+@pytest.mark.slow
 def test_data_records_compare_the_loaders_with_the_model(records: list[dict]) -> None:
     loaders = _section(
         records, "data.loader", ["data.loader/decoding", "data.loader/cached"], LOADER
@@ -179,6 +227,18 @@ def test_metric_and_synthetic_records(records: list[dict]) -> None:
         names = ["metrics/kitti_drift", "metrics/ate_sim3", "metrics/rpe_1_frame"]
         for record in _section(records, "metrics", names, METRIC):
             assert record["config"]["poses"] == 1200
+    if not _skipped(records, "metrics.cli"):
+        names = ["metrics.cli/kitti", "metrics.cli/ate", "metrics.cli/rpe"]
+        for record in _section(records, "metrics.cli", names, METRIC_CLI):
+            for key in ("wall", "cpu", "baseline_wall", "baseline_cpu"):
+                _timing(record[key])
+                assert record[key]["repeats"] == record["config"]["rounds"] == 3
+            # One baseline serves every command: the runs are interleaved in one loop.
+            assert (
+                record["baseline_wall"] == records_by(records, "metrics.cli/kitti")["baseline_wall"]
+            )
+            ratio = record["wall"]["median_ms"] / record["baseline_wall"]["median_ms"]
+            assert record["ratio_wall"] == pytest.approx(ratio, abs=1e-3)
     synthetic = _by_prefix(records, "synthetic")
     assert len(synthetic) == 6
     for record in synthetic:
