@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from vo.errors import DataError
 from vo.files import atomic_write_text
@@ -57,16 +56,39 @@ def parse_numbers(path: Path, lineno: int, line: str, count: int) -> list[float]
     return values
 
 
+def parse_rows(path: Path, lines: list[tuple[int, str]], count: int) -> np.ndarray:
+    """``(N, count)`` float64 of ``lines`` (`data_lines`), each exactly ``count`` finite
+    numbers: one vectorised conversion, and on any bad line `parse_numbers`' error for the
+    first one (its file, line and field)."""
+    try:
+        rows = np.array([line.split() for _, line in lines], dtype=np.float64)
+    except ValueError:  # a ragged row or a non-number: found below with its message
+        rows = None
+    if rows is None or rows.ndim != 2 or rows.shape[1] != count or not np.isfinite(rows).all():
+        parsed = [parse_numbers(path, n, line, count) for n, line in lines]
+        return np.asarray(parsed, dtype=np.float64).reshape(-1, count)
+    return rows
+
+
 def check_rotation(path: Path, lineno: int, rotation: np.ndarray) -> None:
     """Raise `DataError` unless ``rotation`` (3x3) is orthonormal with determinant +1."""
-    ortho = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
-    det = float(np.linalg.det(rotation))
-    if ortho > ORTHONORMAL_TOL or abs(det - 1.0) > ORTHONORMAL_TOL:
+    check_rotations(path, [lineno], rotation[None])
+
+
+def check_rotations(path: Path, linenos: list[int], rotations: np.ndarray) -> None:
+    """Raise `DataError` for the first of ``rotations`` ``(N, 3, 3)`` (from lines
+    ``linenos``) that is not orthonormal with determinant +1 (one vectorised test: a
+    Python loop over a long file's rows costs more than reading it)."""
+    ortho = np.abs(np.swapaxes(rotations, 1, 2) @ rotations - np.eye(3)).max(axis=(1, 2))
+    det = np.linalg.det(rotations)
+    bad = np.flatnonzero((ortho > ORTHONORMAL_TOL) | (np.abs(det - 1.0) > ORTHONORMAL_TOL))
+    if bad.size:
+        k = int(bad[0])
         raise DataError(
             path,
-            f"rotation is not orthonormal (max|R^T R - I| = {ortho:.3g}, det = {det:.6g}; "
-            f"expected both within {ORTHONORMAL_TOL} of a rotation)",
-            lineno,
+            f"rotation is not orthonormal (max|R^T R - I| = {float(ortho[k]):.3g}, "
+            f"det = {float(det[k]):.6g}; expected both within {ORTHONORMAL_TOL} of a rotation)",
+            linenos[k],
         )
 
 
@@ -89,13 +111,12 @@ def read_kitti_poses(path: str | Path) -> Trajectory:
     """Read a KITTI pose file: ``(N, 4, 4)`` float64 camera-to-world poses."""
     path = Path(path)
     lines = data_lines(path)
-    rows = [parse_numbers(path, n, line, 12) for n, line in lines]
-    if not rows:
+    rows = parse_rows(path, lines, 12)
+    if rows.shape[0] == 0:
         raise DataError(path, "no poses (expected one row of 12 numbers per frame)")
     poses = np.tile(np.eye(4), (len(rows), 1, 1))
-    poses[:, :3, :] = np.asarray(rows, dtype=np.float64).reshape(-1, 3, 4)
-    for (n, _), pose in zip(lines, poses, strict=True):
-        check_rotation(path, n, pose[:3, :3])
+    poses[:, :3, :] = rows.reshape(-1, 3, 4)
+    check_rotations(path, [n for n, _ in lines], poses[:, :3, :3])
     return Trajectory(poses)
 
 
@@ -103,7 +124,7 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
     """Read a TUM trajectory (``t tx ty tz qx qy qz qw``); timestamps must increase."""
     path = Path(path)
     lines = data_lines(path)
-    rows = np.asarray([parse_numbers(path, n, line, 8) for n, line in lines], dtype=np.float64)
+    rows = parse_rows(path, lines, 8)
     if rows.size == 0:
         raise DataError(path, "no poses (expected rows of 't tx ty tz qx qy qz qw')")
     norms = np.linalg.norm(rows[:, 4:], axis=1)
@@ -124,7 +145,10 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
             lines[k][0],
         )
     poses = np.tile(np.eye(4), (rows.shape[0], 1, 1))
-    poses[:, :3, :3] = Rotation.from_quat(rows[:, 4:]).as_matrix()
+    # scipy's conversion without importing scipy (0.3 s): the metrics command reads files.
+    from vo.metrics.rotation import quat_to_matrix
+
+    poses[:, :3, :3] = quat_to_matrix(rows[:, 4:])
     poses[:, :3, 3] = rows[:, 1:4]
     return Trajectory(poses, rows[:, 0].copy())
 
@@ -151,7 +175,9 @@ def write_tum_trajectory(
 ) -> None:
     """Write ``(N,)`` stamps and ``(N, 4, 4)`` poses as a TUM file, atomically."""
     poses = np.asarray(poses, dtype=np.float64)
-    quats = Rotation.from_matrix(poses[:, :3, :3]).as_quat()
+    from vo.metrics.rotation import matrix_to_quat
+
+    quats = matrix_to_quat(poses[:, :3, :3])
     text = "".join(
         f"{t:.6f} " + " ".join(f"{v:.9f}" for v in (*p[:3, 3], *q)) + "\n"
         for t, p, q in zip(np.asarray(stamps, dtype=np.float64), poses, quats, strict=True)

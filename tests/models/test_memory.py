@@ -185,10 +185,14 @@ def test_build_runs_the_policy_over_the_whole_window_in_order() -> None:
     memory, stores = policy.build(empty_memory(feature, 3), features, poses)
     # Item 0 moves 0.2 m a step: stores at 0 (first), 3 (0.6 m since 0); item 1 every step,
     # FIFO keeps the newest three.
-    assert stores.tolist() == stepped == [
-        [True, False, False, True, False],
-        [True, True, True, True, True],
-    ]
+    assert (
+        stores.tolist()
+        == stepped
+        == [
+            [True, False, False, True, False],
+            [True, True, True, True, True],
+        ]
+    )
     assert stored_steps(memory, 0) == [0, 3] and stored_steps(memory, 1) == [2, 3, 4]
     assert torch.equal(memory.mask, stepped_memory.mask)
     assert torch.equal(memory.slots, stepped_memory.slots)

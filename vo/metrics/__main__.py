@@ -15,16 +15,13 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from vo.errors import VOError
+from vo.errors import VOError, report_error
 from vo.metrics.align import ALIGNMENTS
 from vo.metrics.association import TUM_MAX_DIFFERENCE_S, MatchedPoses, match_poses
 from vo.metrics.ate import ate
 from vo.metrics.kitti import kitti_drift
 from vo.metrics.rpe import DELTA_UNITS, PAIR_SOURCES, rpe
 from vo.posefile import read_trajectory
-
-EXIT_BAD_INPUT = 2
-"""Exit status on bad input (as argparse uses for bad arguments)."""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -114,13 +111,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         matched = _matched(args)
     except (VOError, ValueError) as err:  # the message names the file(s)
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return report_error(err)
     try:
         summary = evaluate(args, matched)
     except ValueError as err:
-        print(f"error: {args.command} of {args.est} against {args.gt}: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        err.args = (f"{args.command} of {args.est} against {args.gt}: {err}",)
+        return report_error(err)
     if args.command == "kitti" and summary["segments"] == 0:
         print(
             f"warning: {args.gt} has no KITTI segment (its path is shorter than the shortest "
