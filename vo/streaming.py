@@ -183,7 +183,7 @@ class StreamingVO:
             if self._steps == self.window - 1:
                 self._next_window(self._state, frame, poses[-1])
             return poses
-        self._pending.append(self.net.encode(frame[:, None], previous))
+        self._pending.append(self.net.encode(torch.stack((previous, frame), 1)))
         if len(self._pending) < self.window - 1:
             return np.zeros((0, 4, 4))
         return self._refine_pending()

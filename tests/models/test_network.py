@@ -297,7 +297,7 @@ def test_window_scope_refines_the_first_view_against_the_whole_windows_buffer() 
     with torch.no_grad():
         out = net(images)
         state = net.start(images[:, 0])
-        features = net.encode(images[:, 1:], images[:, 0])
+        features = net.encode(images)
         tracked = net.track(features, state)
         mask = torch.ones(2, 4, dtype=torch.bool)
         observation = net.refiner.observe(features[:, 0])

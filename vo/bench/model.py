@@ -211,7 +211,7 @@ def stages(
     # One pass without gradients gives every stage's inputs (and the loss's).
     with torch.no_grad(), autocast(options):
         state = net.start(images[:, 0])
-        features = net.encode(images[:, 1:], state.last_image)
+        features = net.encode(images)
         tracked = net.track(features, state)
         b, k = tracked.rel.shape[:2]
         if refiner is not None:
@@ -229,14 +229,16 @@ def stages(
 
     def encoder() -> list[Tensor]:
         with autocast(options):
-            return [net.encode(images[:, 1:], images[:, 0])]
+            return [net.encode(images)]
 
     def tracker() -> list[Tensor]:
         with autocast(options):
             out = net.track(x, state)
         # What the rest of the step takes from tracking: the states and relative poses,
-        # and without memory the integrated poses (the absolute poses).
-        return [out.hidden, out.rel] if net.refiner is not None else [out.rel, out.poses]
+        # and without memory the integrated poses when the loss's global term uses them.
+        if net.refiner is not None:
+            return [out.hidden, out.rel]
+        return [out.rel, out.poses] if loss.integrated_global else [out.rel]
 
     result["encoder"] = encoder
     result["tracker"] = tracker
@@ -252,8 +254,12 @@ def stages(
                 memory = empty_memory(hidden[:, 0], net.slots)
                 observations = refiner.observe(x.flatten(0, 1)).unflatten(0, x.shape[:2])
                 outs: list[Tensor] = []
+                window = net.memory_policy.scope == "window"  # as BeyondTrackingNet.refine
+                if window:
+                    memory, _ = net.memory_policy.build(memory, hidden, poses)
                 for i in range(k):
-                    memory, _ = net.memory_policy.step(memory, hidden[:, i], poses[:, i])
+                    if not window:
+                        memory, _ = net.memory_policy.step(memory, hidden[:, i], poses[:, i])
                     attended = attention(guides[i], memory.slots, memory.mask, observations[:, i])
                     outs += [attended.memory, attended.observation]
                 return outs

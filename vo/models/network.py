@@ -229,22 +229,22 @@ class BeyondTrackingNet(nn.Module):
         eye = torch.eye(4, dtype=first_image.dtype, device=first_image.device)
         return NetworkState(last_image=first_image, pose=eye.expand(b, 4, 4).clone())
 
-    def encode(self, images: Tensor, previous: Tensor) -> Tensor:
-        """Encoder features of consecutive pairs, all in one batched call.
+    def encode(self, frames: Tensor) -> Tensor:
+        """Encoder features of the consecutive pairs of ``frames``, all in one batched call.
 
         Args:
-            images: ``(B, K, 3, H, W)`` new frames.
-            previous: ``(B, 3, H, W)`` the frame before ``images[:, 0]``.
+            frames: ``(B, K + 1, 3, H, W)``: the frame before the new ones, then the ``K``
+                new frames.
 
         Returns:
-            ``(B, K, C_x, h, w)``: features of ``(previous, images[:, 0])``,
-            ``(images[:, 0], images[:, 1])``, ...
+            ``(B, K, C_x, h, w)``: features of ``(frames[:, 0], frames[:, 1])``,
+            ``(frames[:, 1], frames[:, 2])``, ...
         """
-        earlier = torch.cat((previous[:, None], images[:, :-1]), 1)
-        pairs = torch.cat((earlier, images), 2)
+        # One copy: each pair stacks a frame with its successor along the channels.
+        pairs = torch.cat((frames[:, :-1], frames[:, 1:]), 2)
         with record_function("vo.encoder"):
             features = self.encoder(pairs.flatten(0, 1))
-        return features.unflatten(0, images.shape[:2])
+        return features.unflatten(0, pairs.shape[:2])
 
     def track(self, features: Tensor, state: NetworkState) -> TrackOutput:
         """Tracking over ``K`` steps: it does not depend on the refining branch, so it runs
@@ -395,7 +395,7 @@ class BeyondTrackingNet(nn.Module):
 
     def step_frame(self, image: Tensor, state: NetworkState) -> tuple[StepOutput, NetworkState]:
         """Feed one new frame ``(B, 3, H, W)``: pairs it with ``state.last_image``."""
-        features = self.encode(image[:, None], state.last_image)[:, 0]
+        features = self.encode(torch.stack((state.last_image, image), 1))[:, 0]
         out, new = self.step(features, state)
         new.last_image = image
         return out, new
@@ -420,13 +420,15 @@ class BeyondTrackingNet(nn.Module):
                     f"a window needs T >= 2 frames without a state, got {tuple(images.shape)}"
                 )
             state = self.start(images[:, 0])
-            images = images[:, 1:]
+            frames = images
         elif images.shape[1] < 1 or state.last_image.shape != images[:, 0].shape:
             raise ValueError(
                 f"images {tuple(images.shape)} do not continue a stream of frames "
                 f"{tuple(state.last_image.shape)}"
             )
-        output, _ = self._run(self.encode(images, state.last_image), state)
+        else:
+            frames = torch.cat((state.last_image[:, None], images), 1)
+        output, _ = self._run(self.encode(frames), state)
         output.state.last_image = images[:, -1]
         return output
 
