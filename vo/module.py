@@ -347,14 +347,13 @@ class VOModule(L.LightningModule):
     # optimisation --------------------------------------------------------------------
     def configure_optimizers(self) -> dict[str, Any]:
         optim = self.cfg["optim"]
-        # The fused kernel updates every parameter in one call: the same Adam rule, about
-        # ten times faster than the per-parameter loop on the CPU (tools/bench.py).
+        # Not fused: Lightning's mixed-precision plugin refuses gradient clipping with a fused
+        # optimiser, and the fused kernel would save only about 5% of a CPU step.
         optimizer = torch.optim.Adam(
             self.parameters(),
             lr=optim["lr"],
             betas=tuple(optim["betas"]),
             weight_decay=optim["weight_decay"],
-            fused=True,
         )
         scheduler = torch.optim.lr_scheduler.StepLR(
             optimizer, step_size=optim["step_size"], gamma=optim["gamma"]
