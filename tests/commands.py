@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 from tests.tiny import TINY
 
@@ -65,3 +67,36 @@ def losses(run_dir: Path) -> list[float]:
     """The ``train/loss`` values of a run logged with ``logger=csv``, in step order."""
     with (run_dir / "csv" / "metrics.csv").open() as handle:
         return [float(r["train/loss"]) for r in csv.DictReader(handle) if r.get("train/loss")]
+
+
+def execute_notebook(notebook_path: Path, kernels: Path) -> list[Any]:
+    """Execute a notebook in a kernel of this interpreter; returns its code cells' outputs.
+
+    The kernel starts from a kernelspec written into ``kernels`` whose ``argv`` is this
+    interpreter (``sys.executable -m ipykernel_launcher``), so it uses the venv's python and
+    ``vo`` whatever kernels the machine has installed; it inherits this process's
+    environment (set ``VO_MULTIRUN`` first). The notebook's folder is its working folder.
+    """
+    import nbformat
+    from jupyter_client.kernelspec import KernelSpecManager
+    from jupyter_client.manager import KernelManager
+    from nbclient import NotebookClient
+
+    spec = kernels / "vo-venv"
+    spec.mkdir(parents=True)
+    argv = [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"]
+    (spec / "kernel.json").write_text(
+        json.dumps({"argv": argv, "display_name": "vo venv", "language": "python"})
+    )
+    manager = KernelManager(
+        kernel_name="vo-venv", kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernels)])
+    )
+    notebook = nbformat.read(notebook_path, as_version=4)
+    client = NotebookClient(
+        notebook,
+        km=manager,
+        timeout=120,
+        resources={"metadata": {"path": str(notebook_path.parent)}},
+    )
+    client.execute()
+    return [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]

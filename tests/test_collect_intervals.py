@@ -16,19 +16,13 @@ full 4.968275, tracking 4.302653, temp 2.868435, spat 0.717109.
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from pathlib import Path
 
-import nbformat
 import pytest
 import yaml
-from jupyter_client.kernelspec import KernelSpecManager
-from jupyter_client.manager import KernelManager
-from nbclient import NotebookClient
 
-from tests.commands import run_python
+from tests.commands import execute_notebook, run_python
 from tests.framework.test_experiments import NOTEBOOK, _write_run, read_table
 from vo.collect import (
     SeedStats,
@@ -304,22 +298,8 @@ def test_translational_rpe_is_tabulated_when_present(tmp_path: Path) -> None:
 def test_notebook_shows_the_intervals(
     multirun: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    spec = tmp_path / "kernels" / "vo-venv"
-    spec.mkdir(parents=True)
-    argv = [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"]
-    (spec / "kernel.json").write_text(
-        json.dumps({"argv": argv, "display_name": "vo venv", "language": "python"})
-    )
-    manager = KernelManager(
-        kernel_name="vo-venv",
-        kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(spec.parent)]),
-    )
     monkeypatch.setenv("VO_MULTIRUN", str(multirun))
-    notebook = nbformat.read(NOTEBOOK, as_version=4)
-    NotebookClient(
-        notebook, km=manager, timeout=120, resources={"metadata": {"path": str(NOTEBOOK.parent)}}
-    ).execute()
-    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    outputs = execute_notebook(NOTEBOOK, tmp_path / "kernels")
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") for o in outputs)
     assert f"{multirun}: 13 runs in 4 columns" in text

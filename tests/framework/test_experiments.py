@@ -16,7 +16,6 @@ import csv
 import json
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import matplotlib.image
@@ -25,11 +24,8 @@ import numpy as np
 import pytest
 import yaml
 from hydra import compose, initialize_config_module
-from jupyter_client.kernelspec import KernelSpecManager
-from jupyter_client.manager import KernelManager
-from nbclient import NotebookClient
 
-from tests.commands import REPO, run_python, run_train
+from tests.commands import REPO, execute_notebook, run_python, run_train
 from tests.tiny import compose_train
 from vo.collect import (
     find_runs,
@@ -244,26 +240,8 @@ def test_notebook_is_stripped() -> None:
 def test_notebook_executes_on_the_suite(
     suite: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    spec = tmp_path / "kernels" / "vo-venv"
-    spec.mkdir(parents=True)
-    argv = [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"]
-    (spec / "kernel.json").write_text(
-        json.dumps({"argv": argv, "display_name": "vo venv", "language": "python"})
-    )
-    manager = KernelManager(
-        kernel_name="vo-venv",
-        kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(spec.parent)]),
-    )
     monkeypatch.setenv("VO_MULTIRUN", str(suite))
-    notebook = nbformat.read(NOTEBOOK, as_version=4)
-    client = NotebookClient(
-        notebook,
-        km=manager,
-        timeout=120,
-        resources={"metadata": {"path": str(NOTEBOOK.parent)}},
-    )
-    client.execute()
-    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    outputs = execute_notebook(NOTEBOOK, tmp_path / "kernels")
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") for o in outputs)
     assert f"{suite}: 4 runs" in text

@@ -43,6 +43,25 @@ def _step(path: Path) -> int:
         return -1
 
 
+def _kill_after_checkpoint(run_dir: Path, run: list[str], tmp: Path, cache: Path, step: int) -> int:
+    """Start a training into ``run_dir``, SIGKILL it once ``last.ckpt`` holds ``step`` or
+    later, and return the step of the ``last.ckpt`` it left (-1 for none)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vo.train", *TINY, f"hydra.run.dir={run_dir}", *run],
+        cwd=REPO,
+        env=train_env(tmp, cache),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    last = run_dir / "checkpoints" / "last.ckpt"
+    deadline = time.monotonic() + 300
+    while _step(last) < step and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    return _step(last)
+
+
 @pytest.mark.slow
 def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
     cache = tmp_path / "cache"
@@ -50,20 +69,7 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path: Path) -> None:
     run_train([f"hydra.run.dir={whole}", *RUN], tmp_path, cache)
 
     killed = tmp_path / "killed"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "vo.train", *TINY, f"hydra.run.dir={killed}", *RUN],
-        cwd=REPO,
-        env=train_env(tmp_path, cache),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    last = killed / "checkpoints" / "last.ckpt"
-    deadline = time.monotonic() + 300
-    while _step(last) < 4 and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    stopped_at = _step(last)
+    stopped_at = _kill_after_checkpoint(killed, RUN, tmp_path, cache, 4)
     assert 0 < stopped_at < STEPS, f"the run was not killed mid-way (step {stopped_at})"
 
     run_train([f"hydra.run.dir={killed}", "ckpt_path=last", *RUN], tmp_path, cache)
@@ -88,20 +94,8 @@ def test_a_kill_before_the_first_validation_resumes_from_last_ckpt(tmp_path: Pat
         "report=false",
     ]
     cache, killed = tmp_path / "cache", tmp_path / "killed"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "vo.train", *TINY, f"hydra.run.dir={killed}", *run],
-        cwd=REPO,
-        env=train_env(tmp_path, cache),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    stopped_at = _kill_after_checkpoint(killed, run, tmp_path, cache, 2)
     last = killed / "checkpoints" / "last.ckpt"
-    deadline = time.monotonic() + 300
-    while _step(last) < 2 and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    stopped_at = _step(last)
     # The first validation is at step `steps`: a checkpoint of an earlier step was written
     # before any val/ate existed.
     assert 2 <= stopped_at < steps, f"no checkpoint before the first validation ({stopped_at})"
