@@ -69,3 +69,14 @@ def test_unreadable_cache_file(tmp_path: Path) -> None:
     path.write_bytes(b"junk")
     with pytest.raises(DataError, match=r"unreadable frame cache .* delete the file to rebuild"):
         cache.ensure_frames(tmp_path / "cache", seq, 8, 16)
+
+
+def test_cache_files_get_the_mode_of_the_umask(tmp_path: Path) -> None:
+    # Written through mkstemp (0600), renamed: the mode must be what open() would give.
+    seq = _sequence(tmp_path / "data")
+    previous = os.umask(0o027)
+    try:
+        path = cache.ensure_frames(tmp_path / "cache", seq, 8, 16)
+    finally:
+        os.umask(previous)
+    assert path.stat().st_mode & 0o777 == 0o640

@@ -28,6 +28,7 @@ import numpy as np
 from vo.data.images import load_frame
 from vo.data.sequence import Sequence
 from vo.errors import DataError
+from vo.files import file_mode
 
 log = logging.getLogger(__name__)
 
@@ -112,6 +113,7 @@ def _build(
                 out[i] = frame
         out.flush()
         del out  # closes the map before the rename
+        os.chmod(tmp, file_mode())  # mkstemp's 0600 would survive the rename
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
