@@ -42,9 +42,10 @@ from vo.module import attention_entropy, memory_statistics
 FAST = ["trainer.max_steps=2", "trainer.val_check_interval=8", "trainer.num_sanity_val_steps=1"]
 # (experiment, its attention plugin) in job order.
 JOBS = (("ablation_temp", "average"), ("ablation_spat", "temporal"))
-# The tiny windows have 4 frames, so 3 steps; the `all` policy stores each: 1, 2, 3 slots.
-MEAN_SLOTS = 2.0
-UNIFORM_ENTROPY = (math.log(1) + math.log(2) + math.log(3)) / 3
+# The tiny windows have 4 frames, so 3 steps; the `all` policy stores each, and with the
+# window memory scope (the default) every step reads the whole window's 3 slots.
+MEAN_SLOTS = 3.0
+UNIFORM_ENTROPY = math.log(3)
 STATS = ("memory_slots", "memory_stored", "attention_entropy", "attention_entropy_ratio")
 
 
