@@ -38,8 +38,15 @@ from vo.metrics import kitti_drift
 from vo.posefile import read_kitti_poses, read_trajectory
 from vo.results import sequence_mean, summary_table
 
-evo_metrics = pytest.importorskip("evo.core.metrics")
-from evo.tools import file_interface  # noqa: E402
+
+def _evo():  # type: ignore[no-untyped-def]
+    """evo's metrics and file readers (a dev extra): only the tests that compare with evo
+    skip without it, the others run."""
+    metrics = pytest.importorskip("evo.core.metrics")
+    from evo.tools import file_interface
+
+    return metrics, file_interface
+
 
 PNG = b"\x89PNG\r\n\x1a\n"
 TUM_SEQ = "rgbd_dataset_freiburg3_long_office_household"
@@ -95,10 +102,12 @@ def config_of(run_dir: Path) -> dict:
 
 
 def evo_kitti(path: Path) -> np.ndarray:
+    _, file_interface = _evo()
     return np.stack(file_interface.read_kitti_poses_file(str(path)).poses_se3)
 
 
 def evo_ape_rmse(gt_path: Path, est_path: Path, fmt: str) -> float:
+    evo_metrics, file_interface = _evo()
     read = (
         file_interface.read_kitti_poses_file
         if fmt == "kitti"
@@ -278,6 +287,7 @@ def test_tum_mini_writes_tum_files_and_a_table_3(
     metrics = metrics_of(out)
     assert metrics["format"] == "tum"
     est_path, gt_path = out / f"trajectories/{TUM_SEQ}.txt", out / f"trajectories/{TUM_SEQ}_gt.txt"
+    _, file_interface = _evo()
     est = file_interface.read_tum_trajectory_file(str(est_path))
     gt = file_interface.read_tum_trajectory_file(str(gt_path))
     # 17 listed frames, the first without a pose within 0.02 s: 16 associated frames.
