@@ -131,7 +131,17 @@ def test_training_windows_every_start_and_step(tmp_path: Path) -> None:
     # draw always takes the same (its randomness is seeded by the draw, not the process).
     firsts = {int(ds[2 + epoch * len(ds)]["frame_idx"][0]) for epoch in range(40)}
     assert firsts == {10, 11}
-    assert torch.equal(ds[2 + 7 * len(ds)]["frame_idx"], ds[2 + 7 * len(ds)]["frame_idx"])
+    # Another dataset object, after other draws and a reseeded global RNG, gives the same
+    # window for the same draw number.
+    again = _dataset(seqs, stepped, seq_len=5, stride=2)
+    torch.manual_seed(123)
+    np.random.seed(123)
+    _ = [again[i] for i in range(len(again))]
+    draws = [2 + epoch * len(ds) for epoch in range(12)]  # offsets 10 or 11 each
+    assert [again[d]["frame_idx"].tolist() for d in draws] == [
+        ds[d]["frame_idx"].tolist() for d in draws
+    ]
+    assert torch.equal(again[draws[7]]["images"], ds[draws[7]]["images"])
     assert ds.sequence_ranges() == [range(0, 3), range(3, 4)]
 
 
