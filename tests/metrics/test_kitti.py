@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -41,7 +43,7 @@ def devkit_transcription(gt: np.ndarray, est: np.ndarray) -> list[tuple[int, int
     dist_array = np.array(dist, dtype=F32)
     out = []
     for first in range(0, gt.shape[0], 10):
-        for length in DEVKIT_LENGTHS:
+        for length in (100, 200, 300, 400, 500, 600, 700, 800):  # the devkit's own list
             length32 = F32(length)
             threshold = F32(dist_array[first] + length32)
             later = np.flatnonzero(dist_array[first:] > threshold)
@@ -181,6 +183,26 @@ def test_kitti00_orb_matches_devkit_transcription(kitti00: tuple[np.ndarray, np.
             )
         else:
             assert math.isnan(drift.by_speed.r_rel[k])
+
+
+def test_kitti00_orb_equals_the_compiled_devkits_numbers(
+    kitti00: tuple[np.ndarray, np.ndarray], trajectories: Path
+) -> None:
+    # evaluate_odometry.cpp itself (g++ -O3) on the same files: devkit_reference.json holds
+    # its printed numbers (9 significant digits).
+    expected = json.loads((trajectories / "kitti" / "devkit_reference.json").read_text())
+    drift = kitti_drift(*kitti00)
+    pooled = expected["pooled"]
+    assert drift.segments == pooled["segments"]
+    assert drift.t_rel == pytest.approx(pooled["t_rel_percent"], rel=1e-8)
+    assert drift.r_rel == pytest.approx(pooled["r_rel_deg_per_100m"], rel=1e-8)
+    per_length = expected["by_length_m"]
+    assert [int(m) for m in per_length] == list(DEVKIT_LENGTHS)
+    for k, row in enumerate(per_length.values()):
+        assert drift.by_length.count[k] == row["segments"]
+        assert drift.by_length.t_rel[k] / 100 == pytest.approx(row["t_err_per_m"], rel=1e-8)
+        r_rad_per_m = drift.by_length.r_rel[k] / 100 * math.pi / 180
+        assert r_rad_per_m == pytest.approx(row["r_err_rad_per_m"], rel=1e-8)
 
 
 def test_pooling_sequences_sums_in_devkit_order() -> None:
