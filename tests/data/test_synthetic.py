@@ -461,3 +461,17 @@ def test_tum_loader_reads_generated_set(tum_set: Path) -> None:
     np.testing.assert_allclose(seq.intrinsics, tum_camera(H, W).matrix, atol=1e-6)
     truth = read_tum_trajectory(tum_set / "synthetic_room_01" / "groundtruth.txt")
     np.testing.assert_allclose(seq.poses, truth.poses[2 + 4 * np.arange(FRAMES)])
+
+
+def test_generation_logs_each_sequence_as_it_is_written(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    # The first use of the default set takes tens of seconds: it must not be silent.
+    with caplog.at_level("INFO", logger="vo.data.synthetic"):
+        generate(tmp_path / "set", "tum", 2, 2, SEED, H, W)
+    lines = [r.getMessage() for r in caplog.records]
+    assert lines[0].startswith("generating 2 synthetic tum sequences of 2 frames at 96x32 into")
+    assert [line.split(":")[0] for line in lines[1:3]] == [
+        "synthetic tum sequence synthetic_room_00 (1/2)",
+        "synthetic tum sequence synthetic_room_01 (2/2)",
+    ]

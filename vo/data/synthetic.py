@@ -192,22 +192,39 @@ def generate(
         workers = 1 if sequences * frames < PARALLEL_MIN_FRAMES else os.cpu_count() or 1
     count = min(workers, sequences)
     start = time.perf_counter()
-    if count == 1:
-        done = [_write_sequence(*job) for job in jobs]
-    else:
-        # Spawned (not forked) workers: safe whatever threads the caller runs.
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(count, mp_context=context) as pool:
-            done = list(pool.map(_write_sequence, *zip(*jobs, strict=True)))
-    for name, images, seconds in done:
-        log.info(
-            "synthetic %s sequence %s: %d images in %.1f s (%.0f frames/s)",
-            layout,
-            name,
-            images,
-            seconds,
-            images / seconds,
-        )
+    log.info(
+        "generating %d synthetic %s sequences of %d frames at %dx%d into %s (%d process(es))",
+        sequences,
+        layout,
+        frames,
+        width,
+        height,
+        out,
+        count,
+    )
+    with contextlib.ExitStack() as stack:
+        if count == 1:
+            results: Iterator[tuple[str, int, float]] = (_write_sequence(*job) for job in jobs)
+        else:
+            # Spawned (not forked) workers: safe whatever threads the caller runs.
+            context = multiprocessing.get_context("spawn")
+            pool = stack.enter_context(ProcessPoolExecutor(count, mp_context=context))
+            results = pool.map(_write_sequence, *zip(*jobs, strict=True))
+        done = []
+        # Logged as each sequence is written (in order), so a long first generation shows
+        # its progress.
+        for name, images, seconds in results:
+            done.append((name, images, seconds))
+            log.info(
+                "synthetic %s sequence %s (%d/%d): %d images in %.1f s (%.0f frames/s)",
+                layout,
+                name,
+                len(done),
+                sequences,
+                images,
+                seconds,
+                images / seconds,
+            )
     meta = manifest(layout, sequences, frames, seed, height, width)
     meta["names"] = names
     # Written last: a folder with a manifest holds a complete dataset.
