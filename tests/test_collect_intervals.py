@@ -190,7 +190,7 @@ def test_cli_writes_the_numbers_warns_and_plots(multirun: Path) -> None:
     proc = run_python(
         ["tools/collect_results.py", multirun, "--mean-over", "seed", "--reference", "ful"]
     )
-    assert proc.returncode == 2 and "no column has the override variant=ful" in proc.stderr
+    assert proc.returncode == 2 and "no column has variant=ful" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 
@@ -204,7 +204,7 @@ def test_reference_is_selectable(multirun: Path) -> None:
     assert parse_reference("+data.seq_len=5") == ("data.seq_len", "5")
     with pytest.raises(ConfigError, match="expected KEY=VALUE"):
         parse_reference("variant=")
-    with pytest.raises(ConfigError, match="no column has the override variant=ful"):
+    with pytest.raises(ConfigError, match="no column has variant=ful"):
         columns(multirun, "variant=ful")
 
 
@@ -214,10 +214,10 @@ def test_default_reference_absent_is_a_note(tmp_path: Path) -> None:
     runs, stats = columns(tmp_path)
     assert stats.comparisons == {}
     assert stats.warnings == [
-        "no column has the override variant=full: no paired differences (choose the "
+        "no column has variant=full: no paired differences (choose the "
         "reference with --reference KEY=VALUE)"
     ]
-    assert "Note: no column has the override variant=full" in markdown(runs, stats)
+    assert "Note: no column has variant=full" in markdown(runs, stats)
 
 
 def test_grid_pairs_each_column_with_the_reference_of_its_other_overrides(tmp_path: Path) -> None:
@@ -319,3 +319,21 @@ def test_a_run_trained_from_scratch_says_so_in_its_label(tmp_path: Path) -> None
     runs = find_runs([tmp_path / "a", tmp_path / "b"])
     label_runs(runs)
     assert [r.label for r in runs] == ["variant=full", "variant=tracking [scratch]"]
+
+
+def test_a_column_of_the_default_variant_is_the_reference_by_its_config(tmp_path: Path) -> None:
+    # `python -m vo.train seed=N` runs the default variant without writing variant=full on
+    # its command line; its config.yaml says variant: full.
+    for job, (variant, seed, value) in enumerate(
+        [(None, 1, 10.0), (None, 2, 12.0), ("causal", 1, 20.0), ("causal", 2, 25.0)]
+    ):
+        overrides = [f"seed={seed}"] + ([f"variant={variant}"] if variant else [])
+        folder = tmp_path / str(job)
+        _write_run(folder, overrides, results(value))
+        (folder / "config.yaml").write_text(f"variant: {variant or 'full'}\nseed: {seed}\n")
+    _, stats = columns(tmp_path)
+    assert stats.warnings == []
+    (comparison,) = stats.comparisons.values()
+    assert comparison.run.label == "variant=causal" and comparison.reference.members
+    diff = comparison.difference("t_rel")
+    assert diff.mean == pytest.approx(11.5) and diff.n == 2

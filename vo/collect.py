@@ -422,15 +422,30 @@ def _normal(override: str) -> str:
     return f"{override_key(override)}={override.split('=', 1)[1]}" if "=" in override else override
 
 
+def _settings(run: Run, key: str) -> set[str]:
+    """``run``'s normalised overrides, with ``KEY=<its resolved value>`` when ``KEY`` was not
+    overridden: a run of the default variant has no ``variant=full`` on its command line."""
+    settings = {_normal(o) for o in run.overrides}
+    if not any(override_key(o) == key for o in run.overrides):
+        value: Any = run.config
+        for part in key.split("."):
+            value = value.get(part) if isinstance(value, dict) else None
+        if value is not None:
+            settings.add(f"{key}={value}")
+    return settings
+
+
 def find_reference(run: Run, runs: list[Run], reference: tuple[str, str]) -> Run | None:
     """The column ``run`` is compared with: the one whose overrides are ``run``'s with
-    ``KEY=VALUE`` in place of its ``KEY`` override (so in a variant x length grid each
-    length has its own reference). ``None`` for the reference itself or when absent."""
+    ``KEY=VALUE`` in place of its ``KEY`` setting (so in a variant x length grid each
+    length has its own reference); a column that does not override ``KEY`` has the value
+    of its resolved config. ``None`` for the reference itself or when absent."""
     key, value = reference
-    wanted = {_normal(o) for o in run.overrides if override_key(o) != key} | {f"{key}={value}"}
-    if {_normal(o) for o in run.overrides} == wanted:
+    mine = _settings(run, key)
+    wanted = {o for o in mine if override_key(o) != key} | {f"{key}={value}"}
+    if mine == wanted:
         return None
-    found = [r for r in runs if {_normal(o) for o in r.overrides} == wanted]
+    found = [r for r in runs if _settings(r, key) == wanted]
     return found[0] if found else None
 
 
@@ -558,16 +573,16 @@ def seed_stats(
         if partner is not None:
             comparisons[i] = pair_by_seed(run, partner, keys, warnings)
     name = "=".join(spec)
-    has_reference = any({_normal(o) for o in r.overrides} >= {name} for r in runs)
+    has_reference = any(name in _settings(r, spec[0]) for r in runs)
     if not has_reference:
         if reference is not None:
             listed = "; ".join(r.label for r in runs)
             raise ConfigError(
-                f"--reference {reference}: no column has the override {name} (columns: "
+                f"--reference {reference}: no column has {name} (columns: "
                 f"{listed}); name one of their overrides, e.g. --reference {DEFAULT_REFERENCE}"
             )
         warnings.append(
-            f"no column has the override {name}: no paired differences (choose the "
+            f"no column has {name}: no paired differences (choose the "
             "reference with --reference KEY=VALUE)"
         )
     return SeedStats(tuple(keys), spec, comparisons, warnings)
