@@ -27,6 +27,10 @@ TINY: list[str] = [
     "trainer.enable_progress_bar=false",
     "callbacks.checkpoint.every_n_train_steps=2",
     "logger=csv",
+    # float32: the tests compare runs with each other and with references to 1e-6 and less
+    # (resume, DDP against one process, streaming); bf16-auto, the default trainer's
+    # precision, has its own tests (tests/framework/test_config.py).
+    "trainer.precision=32-true",
 ]
 
 

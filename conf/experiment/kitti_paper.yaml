@@ -4,7 +4,8 @@
 # (pretrained on FlyingChairs: model.encoder.pretrained=/path/to/flownets.pth.tar is required,
 # or model.encoder.pretrained=scratch), no gradient clipping,
 # Adam (0.9, 0.99), weight decay 4e-4, lr 1e-4 halved every 60k steps, batch 4, 150k steps.
-# Add trainer=gpu for bf16 on a GPU (the default trainer picks the GPU in fp32).
+# The default trainer (precision bf16-auto) trains in bf16 on a GPU or an AMX CPU; add
+# trainer.precision=32-true for float32.
 # python -m vo.train +experiment=kitti_paper data.root=/data/kitti/odometry/dataset \
 #   model.encoder.pretrained=/data/flownets.pth.tar
 defaults:

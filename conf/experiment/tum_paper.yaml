@@ -4,7 +4,8 @@
 # and 10 test sequences of the supplementary tables (data.train_sequences / test_sequences
 # in conf/data/tum.yaml), full-width FlowNetS (pretrained: required, as in kitti_paper), the
 # same optimiser schedule as KITTI, no gradient clipping.
-# Add trainer=gpu for bf16 on a GPU (the default trainer picks the GPU in fp32).
+# The default trainer (precision bf16-auto) trains in bf16 on a GPU or an AMX CPU; add
+# trainer.precision=32-true for float32.
 # python -m vo.train +experiment=tum_paper data.root=/data/tum \
 #   model.encoder.pretrained=/data/flownets.pth.tar
 defaults:

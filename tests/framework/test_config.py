@@ -260,8 +260,13 @@ def test_bf16_auto_on_an_accelerator_is_lightnings_bf16(
 def test_other_precisions_are_left_alone_and_the_default_resolves(
     cpuinfo: Path, tmp_path: Path
 ) -> None:
+    # The default trainer is bf16-auto: bf16 on a CPU with the instructions, float32 elsewhere.
     cpuinfo.write_text(CPUINFO_AMX)
+    assert to_plain(compose_train([], tmp_path))["trainer"]["precision"] == "bf16-mixed"
+    cpuinfo.write_text(CPUINFO_AVX2)
     assert to_plain(compose_train([], tmp_path))["trainer"]["precision"] == "32-true"
+    fixed = compose_train(["trainer.precision=32-true"], tmp_path)
+    assert to_plain(fixed)["trainer"]["precision"] == "32-true"
     gpu = compose_train(["trainer=gpu"], tmp_path)
     assert to_plain(gpu)["trainer"]["precision"] == "bf16-mixed"
     # validate sees resolved configs only: an unresolved bf16-auto is a caller's mistake.
