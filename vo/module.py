@@ -227,7 +227,8 @@ class VOModule(L.LightningModule):
         trajectories: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for seq, windows in sorted(self._windows.items()):
             _, est = chain_windows(windows)
-            gt = datamodule.sequence_trajectory("val", seq).poses
+            truth = datamodule.sequence_trajectory("val", seq)
+            gt = truth.poses
             if gt.shape != est.shape:
                 raise VOError(
                     f"validation sequence {seq}: chained {len(est)} poses but the ground truth "
@@ -235,8 +236,8 @@ class VOModule(L.LightningModule):
                 )
             base = constant_velocity_trajectory(motion, len(gt))
             model_speed, base_speed = (
-                self._rpe_per_second(seq, gt, est),
-                self._rpe_per_second(seq, gt, base),
+                self._rpe_per_second(seq, truth.stamps, gt, est),
+                self._rpe_per_second(seq, truth.stamps, gt, base),
             )
             self.rpe_squares["val"].update(torch.from_numpy(model_speed**2))
             self.rpe_squares["val/baseline"].update(torch.from_numpy(base_speed**2))
@@ -259,18 +260,20 @@ class VOModule(L.LightningModule):
             trajectories[seq] = (gt, est)
         return results, trajectories
 
-    def _rpe_per_second(self, seq: str, gt: np.ndarray, est: np.ndarray) -> np.ndarray:
+    def _rpe_per_second(
+        self, seq: str, stamps: np.ndarray | None, gt: np.ndarray, est: np.ndarray
+    ) -> np.ndarray:
         """Translational RPE of each pair ``val.rpe_seconds`` apart, per second of the pair.
 
         Args:
-            seq: validation sequence name (its timestamps give the frame rate).
+            seq: validation sequence name, for the error message.
+            stamps: ``(N,)`` its frame times (s), which give the frame rate.
             gt: ``(N, 4, 4)`` ground truth; est: ``(N, 4, 4)`` the estimate of the same frames.
 
         Returns:
             ``(P,)`` position errors over the pairs' duration (m/s); the pair distance in
             frames is ``rpe_seconds`` over the median frame interval, at least one frame.
         """
-        stamps = self.trainer.datamodule.sequence_trajectory("val", seq).stamps
         if stamps is None or len(stamps) < 2:
             raise VOError(f"validation sequence {seq}: no timestamps, so no RPE per second")
         frame_seconds = float(np.median(np.diff(stamps)))

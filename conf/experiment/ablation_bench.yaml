@@ -2,8 +2,9 @@
 # The ablation benchmark (issue: an ablation that can resolve an ordering): the paper's four
 # variants plus the full model with causal memory scope and a DeepVO-style baseline, on the
 # synthetic street set and the room set (conf/bench/), three seeds each: 6 x 2 x 3 = 36 runs.
-# Images are 64x192 and runs 800 steps so that the whole benchmark fits about 90 minutes of a
-# 2-core CPU (README, "Ablation benchmark").
+# Images are 64x192 and runs 800 steps, aimed at about 90 minutes on a 2-core CPU: an
+# estimate (about 2.5 min a run from the default's step time), not a measured benchmark run;
+# its one probe ran beside other jobs (README, "Ablation benchmark").
 #   python -m vo.train -m +experiment=ablation_bench
 #   python tools/collect_results.py <the multirun folder> --mean-over seed
 # One set or other seeds: add `bench=street` or `seed=4,5,6` (a command-line sweep replaces
