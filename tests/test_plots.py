@@ -66,3 +66,14 @@ def test_save_figure_writes_a_png_atomically_and_keeps_earlier_results(drive, tm
     assert imread(path).shape == (240, 240, 4)
     with pytest.raises(ValueError, match=r"expected a \.png file name"):
         save_figure(figure, tmp_path / "00.jpg")
+
+
+def test_without_ground_truth_the_start_is_the_estimates() -> None:
+    # A user's own video: only the estimate, started at its first pose.
+    est = np.tile(np.eye(4), (5, 1, 1))
+    est[:, 0, 3], est[:, 2, 3] = 2.0, np.arange(5.0)
+    axes = plot_trajectory(None, {"estimate": est}, plane="xz").axes[0]
+    labels = [line.get_label() for line in axes.get_lines()]
+    assert labels == ["estimate", "start"]
+    start = axes.get_lines()[1]
+    assert (start.get_xdata()[0], start.get_ydata()[0]) == (2.0, 0.0)

@@ -75,7 +75,7 @@ from vo.metrics import (
 )
 from vo.models.network import BeyondTrackingNet
 from vo.module import window_poses
-from vo.plots import PLANES, new_figure, plot_drift, plot_trajectory, save_figure
+from vo.plots import plot_drift, plot_trajectory, save_figure
 from vo.posefile import write_kitti_poses, write_tum_trajectory
 from vo.results import POOLED, kitti_table, sequence_mean, summary_table, tum_table
 from vo.streaming import StreamingVO
@@ -447,31 +447,6 @@ OTHER_FORMAT = {"kitti": "tum", "tum": "kitti"}
 """A sequence without ground truth gets its trajectory in both formats: this is the other."""
 
 
-def plot_estimate(est: np.ndarray, plane: str = "xz", title: str | None = None) -> Any:
-    """Top view of an estimate alone (a sequence without ground truth).
-
-    Args:
-        est: ``(N, 4, 4)`` camera-to-world poses starting at the identity, in metres (up to
-            the network's scale).
-        plane: axes of the view (`vo.plots.PLANES`); ``xz`` is the ground plane of an
-            upright camera (x right, z forward).
-        title: axes title.
-    """
-    h, v = PLANES[plane]
-    figure = new_figure(6.0, 6.0)
-    axes = figure.add_subplot()
-    xyz = est[:, :3, 3]
-    axes.plot(xyz[:, h], xyz[:, v], label="estimate (no ground truth)")
-    axes.plot(xyz[:1, h], xyz[:1, v], "o", color="black", label="start")
-    axes.set_xlabel(f"{'xyz'[h]} (m)")
-    axes.set_ylabel(f"{'xyz'[v]} (m)")
-    axes.set_aspect("equal", adjustable="datalim")
-    axes.legend()
-    if title:
-        axes.set_title(title)
-    return figure
-
-
 def _record_unscored(
     run_dir: Path, name: str, fmt: str, stamps: np.ndarray, est: np.ndarray, plots: bool
 ) -> dict[str, Any]:
@@ -485,7 +460,10 @@ def _record_unscored(
         _write_trajectory(run_dir / rel, kind, stamps, est)
     numbers: dict[str, Any] = {"frames": len(est), "ground_truth": False, "files": files}
     if plots:
-        path = save_figure(plot_estimate(est, title=name), run_dir / f"plots/{name}_trajectory.png")
+        path = save_figure(
+            plot_trajectory(None, {"estimate (no ground truth)": est}, title=name),
+            run_dir / f"plots/{name}_trajectory.png",
+        )
         numbers["plot"] = str(path.relative_to(run_dir))
     log.info("%s: %d frames, no ground truth to score against", name, len(est))
     return numbers

@@ -51,7 +51,7 @@ def _labelled(estimates: np.ndarray | Mapping[str, np.ndarray], name: str) -> di
 
 
 def plot_trajectory(
-    gt: np.ndarray,
+    gt: np.ndarray | None,
     estimates: np.ndarray | Mapping[str, np.ndarray],
     plane: str = "xz",
     title: str | None = None,
@@ -59,7 +59,9 @@ def plot_trajectory(
     """Top view of estimated trajectories over the ground truth.
 
     Args:
-        gt: ``(N, 4, 4)`` poses or ``(N, 3)`` positions of the ground truth (metres).
+        gt: ``(N, 4, 4)`` poses or ``(N, 3)`` positions of the ground truth (metres), or
+            ``None`` for a sequence without one (a user's own video): the start is then
+            the first estimate's.
         estimates: one estimate (same forms, e.g. already aligned) or ``{label: estimate}``.
         plane: ``"xz"`` for KITTI, ``"xy"`` for TUM, or ``"yz"``.
         title: axes title.
@@ -73,13 +75,14 @@ def plot_trajectory(
     h, v = PLANES[plane]
     figure = new_figure(6.0, 6.0)
     axes = figure.add_subplot()
-    gt_xyz = as_positions(gt, "ground truth")
-    axes.plot(gt_xyz[:, h], gt_xyz[:, v], color="black", linestyle="--", label="ground truth")
-    for label, xyz in _labelled(estimates, "estimate").items():
+    lines = _labelled(estimates, "estimate")
+    if gt is not None:
+        gt_xyz = as_positions(gt, "ground truth")
+        axes.plot(gt_xyz[:, h], gt_xyz[:, v], color="black", linestyle="--", label="ground truth")
+    for label, xyz in lines.items():
         axes.plot(xyz[:, h], xyz[:, v], label=label)
-    axes.plot(
-        gt_xyz[0, h], gt_xyz[0, v], marker="o", color="black", linestyle="none", label="start"
-    )
+    start = gt_xyz[0] if gt is not None else next(iter(lines.values()))[0]
+    axes.plot(start[h], start[v], marker="o", color="black", linestyle="none", label="start")
     axes.set_xlabel(f"{plane[0]} [m]")
     axes.set_ylabel(f"{plane[1]} [m]")
     axes.set_aspect("equal", adjustable="datalim")
