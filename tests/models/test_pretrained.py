@@ -143,11 +143,24 @@ def test_shape_mismatch_names_key_and_shapes(tmp_path: Path, plain_state, plain_
         load_flownets(plain_encoder, path)
 
 
-def test_width_other_than_one_with_pretrained_is_an_error(tmp_path: Path) -> None:
+def test_a_checkpoint_of_another_width_names_both_widths(
+    tmp_path: Path, plain_state: dict[str, torch.Tensor]
+) -> None:
+    path = save(tmp_path / "full.pth", {"arch": "flownets", "state_dict": plain_state})
     with pytest.raises(
-        ConfigError, match=r"width=0\.25; set width: 1\.0, or pretrained: scratch or null"
+        DataError,
+        match=r"its conv1 has 64 filters, a FlowNetS of width 1 \(this encoder: 16, width "
+        r"0\.25\): set model.encoder.width",
     ):
-        ENCODERS.build({"name": "flownets", "width": 0.25, "pretrained": str(tmp_path / "x.pth")})
+        ENCODERS.build({"name": "flownets", "width": 0.25, "batch_norm": False, "pretrained": path})
+
+
+def test_a_narrow_checkpoint_loads_into_an_encoder_of_its_width(tmp_path: Path) -> None:
+    torch.manual_seed(3)
+    state = FlowNetSEncoder(width=0.25, batch_norm=True).state_dict()
+    path = save(tmp_path / "narrow.pth", {"arch": "flownets_bn", "state_dict": state})
+    encoder = FlowNetSEncoder(width=0.25, batch_norm=True, pretrained=path)
+    assert_loaded(encoder, state)
 
 
 def test_unreadable_or_unsafe_files(tmp_path: Path) -> None:

@@ -70,8 +70,9 @@ class FlowNetSEncoder(nn.Module):
     Args:
         width: channel multiplier (1.0 is FlowNetS; 0.125 the small CPU default).
         batch_norm: BatchNorm after every conv (FlowNetPytorch ``flownets_bn``).
-        pretrained: a FlowNetS checkpoint to load (see `vo.models.pretrained`); needs
-            ``width == 1`` and the checkpoint's BatchNorm setting. None or ``"scratch"``
+        pretrained: a FlowNetS checkpoint to load (see `vo.models.pretrained`); needs the
+            checkpoint's width (1 for the public ones; `vo.pretrain_flow` writes any) and
+            BatchNorm setting. None or ``"scratch"``
             (`vo.models.pretrained.SCRATCH`, chosen explicitly): random MSRA init.
     """
 
@@ -84,11 +85,6 @@ class FlowNetSEncoder(nn.Module):
         if not isinstance(width, int | float) or isinstance(width, bool) or width <= 0:
             raise ConfigError(f"encoder 'flownets': width={width!r} must be a positive number")
         checkpoint = checkpoint_file(pretrained)
-        if checkpoint is not None and width != 1.0:
-            raise ConfigError(
-                f"encoder 'flownets': pretrained={str(pretrained)!r} holds full-width FlowNetS "
-                f"weights but width={width}; set width: 1.0, or pretrained: {SCRATCH} or null"
-            )
         self.width = float(width)
         self.batch_norm = bool(batch_norm)
         for name, c_in, c_out, kernel, stride in FLOWNETS_LAYERS:
@@ -111,11 +107,24 @@ class FlowNetSEncoder(nn.Module):
         Returns:
             ``(N, out_channels, ceil(H/64), ceil(W/64))``.
         """
+        return self.pyramid(pairs)["conv6"]
+
+    def pyramid(self, pairs: Tensor) -> dict[str, Tensor]:
+        """The output of every layer, for FlowNetS's decoder (`vo.models.flow_decoder`).
+
+        Args:
+            pairs: ``(N, 6, H, W)``: ``[I_{t-1}, I_t]`` stacked on channels.
+
+        Returns:
+            Layer name (`FLOWNETS_LAYERS`) -> its ``(N, C, H / s, W / s)`` output (``s`` the
+            layer's total stride, rounded up).
+        """
         _check_pairs(pairs)
+        outputs = {}
         x = pairs
         for name, *_ in FLOWNETS_LAYERS:
-            x = getattr(self, name)(x)
-        return x
+            x = outputs[name] = getattr(self, name)(x)
+        return outputs
 
 
 class LightEncoder(nn.Module):

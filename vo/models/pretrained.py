@@ -46,6 +46,9 @@ require a value, so that a run never starts from scratch by omission. A checkpoi
 ``scratch`` is ``./scratch``."""
 
 
+FLOWNETS_CONV1 = 64
+"""Filters of FlowNetS's conv1 at width 1 (a checkpoint's width is its conv1 filters / 64)."""
+
 MISSING = "???"
 """OmegaConf's mandatory value, as a config resolved without ``throw_on_missing`` holds it."""
 
@@ -114,11 +117,23 @@ def _optional(key: str) -> bool:
     return key.endswith("num_batches_tracked")
 
 
+def _width_hint(state: Mapping[str, Tensor], own: Mapping[str, Tensor]) -> str:
+    """Names the checkpoint's width when its conv1 differs from the encoder's."""
+    key = "conv1.0.weight"
+    if key not in state or state[key].shape[0] == own[key].shape[0]:
+        return ""
+    theirs, ours = state[key].shape[0], own[key].shape[0]
+    return (
+        f"; its conv1 has {theirs} filters, a FlowNetS of width {theirs / FLOWNETS_CONV1:g} "
+        f"(this encoder: {ours}, width {ours / FLOWNETS_CONV1:g}): set model.encoder.width"
+    )
+
+
 def load_flownets(encoder: nn.Module, path: str | Path) -> list[str]:
     """Load a FlowNetS checkpoint into ``encoder`` in place; every encoder tensor must load.
 
     Args:
-        encoder: a full-width `vo.models.encoders.FlowNetSEncoder`.
+        encoder: a `vo.models.encoders.FlowNetSEncoder` of the checkpoint's width.
         path: the checkpoint file.
 
     Returns:
@@ -159,7 +174,7 @@ def load_flownets(encoder: nn.Module, path: str | Path) -> list[str]:
             raise DataError(
                 path,
                 f"{fmt}: tensor {key!r} has shape {tuple(state[key].shape)}, the encoder expects "
-                f"{tuple(own[key].shape)}",
+                f"{tuple(own[key].shape)}{_width_hint(state, own)}",
             )
     loaded = {k: state[k].to(own[k].dtype) for k in present}
     # strict=False only for num_batches_tracked of old checkpoints, checked above.

@@ -1,0 +1,224 @@
+"""``python -m vo.pretrain_flow [overrides]``: pretrain the FlowNetS encoder on optical flow.
+
+The paper's encoder starts from FlowNetS weights trained on FlyingChairs (Section 4.1). This
+entry point is that step on data this project can make: `vo.data.flow` renders pairs of
+synthetic scenes with their exact flow, `vo.models.flow_decoder.FlowNetS` (encoder plus
+FlowNet's decoder) learns it with FlowNet's multiscale endpoint-error loss, and the result is
+a FlowNetPytorch-format checkpoint that `model.encoder.pretrained=<out>` loads into a pose
+training (`vo.models.pretrained`). Examples::
+
+    python -m vo.pretrain_flow                                  # width 0.125, 128x384
+    python -m vo.pretrain_flow flow_set.height=64 flow_set.width=192 out=/tmp/fn64.pth
+    python -m vo.train model.encoder.pretrained=/tmp/fn64.pth data.height=64 data.width=192
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import json
+import logging
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from omegaconf import DictConfig
+from torch.utils.data import DataLoader
+
+from vo.config import CPU_BF16_FLAGS, PRECISION_AUTO, cpu_bf16_flags, to_plain
+from vo.data.flow import FlowPairs, ensure_flow_set
+from vo.errors import ConfigError, reports_errors
+from vo.files import atomic_write, atomic_write_text
+from vo.models.flow_decoder import DIV_FLOW, FlowNetS, endpoint_error, multiscale_epe
+
+log = logging.getLogger(__name__)
+
+PRECISIONS = (PRECISION_AUTO, "bf16-mixed", "32-true")
+
+
+def use_bf16(precision: str, device: torch.device) -> bool:
+    """Whether to train under bf16 autocast: ``bf16-auto`` picks it on CUDA and on a CPU
+    with `vo.config.CPU_BF16_FLAGS` (where bf16 matmuls are native, not emulated)."""
+    if precision not in PRECISIONS:
+        raise ConfigError(f"precision={precision!r}; expected one of {list(PRECISIONS)}")
+    if precision != PRECISION_AUTO:
+        return precision == "bf16-mixed"
+    if device.type == "cuda":
+        return True
+    flags = cpu_bf16_flags()
+    log.info(
+        "precision=%s: %s",
+        PRECISION_AUTO,
+        f"bf16 ({flags})" if flags else f"float32 (the CPU has none of {list(CPU_BF16_FLAGS)})",
+    )
+    return bool(flags)
+
+
+def split_scenes(names: list[str], held_out: int) -> tuple[list[str], list[str]]:
+    """Training and held-out scenes: the last ``held_out`` of each layout are held out."""
+    layouts = list(dict.fromkeys(name.rsplit("_", 1)[0] for name in names))
+    train, held = [], []
+    for layout in layouts:
+        own = [name for name in names if name.rsplit("_", 1)[0] == layout]
+        if not 0 < held_out < len(own):
+            raise ConfigError(
+                f"flow_set.held_out={held_out}: expected 1..{len(own) - 1} of the {len(own)} "
+                f"{layout} scenes (flow_set.scenes), so that some train"
+            )
+        train += own[:-held_out]
+        held += own[-held_out:]
+    return train, held
+
+
+def _batches(loader: DataLoader) -> Iterator[dict[str, torch.Tensor]]:
+    while True:
+        yield from loader
+
+
+def _autocast(device: torch.device, bf16: bool) -> contextlib.AbstractContextManager:
+    if not bf16:
+        return contextlib.nullcontext()
+    return torch.autocast(device_type=device.type, dtype=torch.bfloat16)
+
+
+@torch.no_grad()
+def held_out_epe(
+    model: FlowNetS, pairs: FlowPairs, device: torch.device, bf16: bool, batch_size: int
+) -> dict[str, float]:
+    """Mean endpoint error (pixels) of ``model`` and of zero flow over ``pairs``."""
+    model.eval()
+    loader = DataLoader(pairs, batch_size=batch_size, shuffle=False)
+    total = zero = weight = 0.0
+    for batch in loader:
+        batch = {k: v.to(device) for k, v in batch.items()}
+        with _autocast(device, bf16):
+            flows = model(batch["pair"])
+        count = float(batch["valid"].sum())
+        total += float(endpoint_error(flows, batch["flow"], batch["valid"])) * count
+        norms = torch.linalg.vector_norm(batch["flow"], dim=1) * batch["valid"][:, 0]
+        zero += float(norms.sum())
+        weight += count
+    model.train()
+    return {"epe": total / weight, "zero_flow_epe": zero / weight, "pairs": len(pairs)}
+
+
+def checkpoint(model: FlowNetS, batch_norm: bool, extra: dict[str, Any]) -> dict[str, Any]:
+    """A FlowNetPytorch-format checkpoint of ``model``: FlowNetS's own key names."""
+    state = {
+        key.removeprefix("encoder."): value.detach().cpu()
+        for key, value in model.state_dict().items()
+    }
+    arch = "flownets_bn" if batch_norm else "flownets"
+    return {"arch": arch, "state_dict": state, "div_flow": DIV_FLOW, **extra}
+
+
+def pretrain(cfg: DictConfig) -> dict[str, Any]:
+    """Render (once) the flow set, train FlowNetS on it and write the checkpoint.
+
+    Returns:
+        The held-out endpoint errors and the run's facts (also in ``results.json``).
+    """
+    plain = to_plain(cfg)
+    out = Path(plain["out"])
+    if out.exists():
+        raise ConfigError(
+            f"out={out} already exists; vo.pretrain_flow never overwrites a checkpoint: "
+            "choose another out=..."
+        )
+    device = torch.device(plain["device"])
+    bf16 = use_bf16(plain["precision"], device)
+    torch.manual_seed(plain["seed"])
+    fs = plain["flow_set"]
+    root = ensure_flow_set(
+        fs["root"], fs["layouts"], fs["scenes"], fs["frames"], fs["seed"], fs["height"], fs["width"]
+    )
+    names = json.loads((root / "manifest.json").read_text())["names"]
+    train_names, held_names = split_scenes(names, fs["held_out"])
+    norm = {"max_gap": plain["max_gap"], "mean": plain["mean"], "std": plain["std"]}
+    train_pairs = FlowPairs(root, train_names, **norm)
+    held_pairs = FlowPairs(root, held_names, **norm)
+    loader = DataLoader(
+        train_pairs,
+        batch_size=plain["batch_size"],
+        shuffle=True,
+        drop_last=True,
+        num_workers=plain["num_workers"],
+        persistent_workers=plain["num_workers"] > 0,
+        generator=torch.Generator().manual_seed(plain["seed"]),
+    )
+    enc = plain["encoder"]
+    model = FlowNetS(width=enc["width"], batch_norm=enc["batch_norm"]).to(device)
+    optimiser = torch.optim.Adam(
+        model.parameters(), lr=plain["lr"], betas=(0.9, 0.999), weight_decay=plain["weight_decay"]
+    )
+    schedule = torch.optim.lr_scheduler.StepLR(optimiser, plain["step_size"], gamma=0.5)
+    log.info(
+        "pretraining FlowNetS (width %g, batch_norm %s) on %d pairs of %d scenes, %d held-out "
+        "pairs; %d steps of %d, %s",
+        enc["width"],
+        enc["batch_norm"],
+        len(train_pairs),
+        len(train_names),
+        len(held_pairs),
+        plain["steps"],
+        plain["batch_size"],
+        "bf16 autocast" if bf16 else "float32",
+    )
+    tic = time.perf_counter()
+    running = []
+    for step, batch in enumerate(itertools.islice(_batches(loader), plain["steps"]), start=1):
+        batch = {k: v.to(device) for k, v in batch.items()}
+        with _autocast(device, bf16):
+            flows = model(batch["pair"])
+        loss = multiscale_epe(flows, batch["flow"], batch["valid"])
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        optimiser.step()
+        schedule.step()
+        running.append(float(endpoint_error([flows[0].detach()], batch["flow"], batch["valid"])))
+        if step % plain["log_every"] == 0 or step == plain["steps"]:
+            log.info(
+                "step %d/%d: training EPE %.2f px (mean of the last %d steps), %.1f s",
+                step,
+                plain["steps"],
+                sum(running) / len(running),
+                len(running),
+                time.perf_counter() - tic,
+            )
+            running = []
+    scores = held_out_epe(model, held_pairs, device, bf16, plain["batch_size"])
+    results = {
+        **scores,
+        "held_out_scenes": held_names,
+        "steps": plain["steps"],
+        "seconds": time.perf_counter() - tic,
+        "width": enc["width"],
+        "batch_norm": enc["batch_norm"],
+        "checkpoint": str(out),
+    }
+    log.info(
+        "held-out EPE %.2f px (zero flow: %.2f px) over %d pairs of %s",
+        scores["epe"],
+        scores["zero_flow_epe"],
+        scores["pairs"],
+        ", ".join(held_names),
+    )
+    ckpt = checkpoint(model, enc["batch_norm"], {"epe": scores["epe"], "config": plain})
+    atomic_write(out, lambda handle: torch.save(ckpt, handle))
+    atomic_write_text(out.parent / "results.json", json.dumps(results, indent=2) + "\n")
+    log.info("wrote %s: load it with model.encoder.pretrained=%s", out, out)
+    return results
+
+
+@hydra.main(version_base="1.3", config_path="pkg://vo.conf", config_name="pretrain_flow")
+@reports_errors
+def main(cfg: DictConfig) -> float:
+    """Hydra entry point; returns the held-out EPE for sweepers."""
+    return pretrain(cfg)["epe"]
+
+
+if __name__ == "__main__":
+    main()
