@@ -15,29 +15,29 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from vo.data import synthetic
 from vo.data.synthetic import (
     MANIFEST,
     TUM_GROUNDTRUTH_RATE,
     TUM_JITTER,
-    ensure_dataset,
-    generate,
-    kitti_camera,
-    read_manifest,
-    sequence_scene,
-    tum_camera,
-)
-from vo.data.synthetic_render import (
     FaceSet,
     Look,
     PinholeCamera,
     Renderer,
     TextureAtlas,
+    ensure_dataset,
     faces,
+    generate,
+    kitti_camera,
     periodic_noise,
+    read_manifest,
+    room_scene,
+    sequence_scene,
+    street_motion,
+    street_scene,
     to_tile,
+    tum_camera,
 )
-from vo.data.synthetic_scenes import room_scene, street_motion, street_scene
+from vo.data.synthetic import dataset as synthetic
 from vo.errors import ConfigError, DataError
 from vo.posefile import read_kitti_poses, read_tum_trajectory
 from vo.timestamps import associate

@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from vo.data.synthetic import KITTI_RATE, TUM_IMAGE_RATE, generate, kitti_camera, tum_camera
-from vo.data.synthetic_scenes import room_scene, street_scene
+from vo.data.synthetic.room import room_scene
+from vo.data.synthetic.street import street_scene
 
 SIZES = {"default": (128, 384), "paper": (384, 1280)}
 """(height, width) of the embedded default config and of the paper's KITTI input."""
