@@ -2,7 +2,8 @@
 
 The scenes are `vo.data.synthetic.street.street_scene` and
 `vo.data.synthetic.room.room_scene`; every random choice comes from the ``rng`` passed to
-them, so a scene is a pure function of it.
+them, so a scene is a pure function of it. `smooth_noise` is the slow random wander both
+camera motions use.
 """
 
 from __future__ import annotations
