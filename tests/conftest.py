@@ -8,18 +8,16 @@ from pathlib import Path
 import pytest
 import torch
 
-from vo.bench.metrics import shared_data
+from tests.shared_data import absent, shared_data
 
 SHARED_DATA = shared_data()
 
 
 def _shared(sub: str) -> Path:
     path = SHARED_DATA / sub
-    if not path.exists():
-        pytest.skip(
-            f"real data snippet {path} is absent (set VO_SHARED_DATA to the folder holding "
-            "kitti_mini/, tum_mini/ and trajectories/ to run this test)"
-        )
+    reason = absent(path)
+    if reason is not None:
+        pytest.skip(reason)
     return path
 
 

@@ -4,7 +4,7 @@
 #   2. the same with --compile (model section; cut off by its timeout if compiling is slow)
 #   3. a 300-step training of the paper's shapes (+experiment=kitti_paper: FlowNetS width 1,
 #      11-frame windows of 1280x384, batch 4) on generated synthetic street data, bf16-mixed
-#   4. achieved TFLOP/s of each against the device's dense bf16 peak (vo.bench.gpu_report)
+#   4. achieved TFLOP/s of each against the device's dense bf16 peak (benchmarks.gpu_report)
 #
 #   tools/gpu_check.sh [--dry-run]
 #
@@ -67,9 +67,9 @@ if [[ $COMPILE_T -gt 0 ]]; then
   step bench_compile "$COMPILE_T" $PY tools/bench.py "${BENCH[@]}" --compile --only model \
     >"$OUT/bench_compile.jsonl"
 fi
-step train_check "$T_TRAIN" $PY -m vo.bench.train_check "${TRAIN[@]}" "${TRAIN_OVERRIDES[@]}" \
+step train_check "$T_TRAIN" $PY -m benchmarks.train_check "${TRAIN[@]}" "${TRAIN_OVERRIDES[@]}" \
   >"$OUT/train_check.json"
 
 echo "== achieved TFLOP/s" >&2
-$PY -m vo.bench.gpu_report "$OUT/bench_cuda.jsonl" "$OUT/bench_compile.jsonl" \
+$PY -m benchmarks.gpu_report "$OUT/bench_cuda.jsonl" "$OUT/bench_compile.jsonl" \
   "$OUT/train_check.json"

@@ -12,13 +12,13 @@ from typing import Any
 import pytest
 import torch
 
+from benchmarks.harness import RunOptions, Timing, autocast, time_work
+from benchmarks.model import bench_model, build_case, model_cases
+from benchmarks.precision import PRECISIONS, intra_op_threads
+from benchmarks.profile import PARTS, PROFILED_STEPS, run_profiles
+from benchmarks.runner import ORDER, SECTIONS, parse_sections
+from benchmarks.streaming import state_bytes
 from tests.commands import REPO, run_python
-from vo.bench.harness import SECTIONS, RunOptions, Timing, autocast, time_work
-from vo.bench.model import bench_model, build_case, model_cases
-from vo.bench.precision import PRECISIONS, intra_op_threads
-from vo.bench.profile import PARTS, PROFILED_STEPS, run_profiles
-from vo.bench.runner import parse_sections
-from vo.bench.streaming import state_bytes
 from vo.errors import ConfigError
 from vo.models.memory import MemoryState
 from vo.models.network import NetworkState
@@ -96,15 +96,14 @@ def _section(
     return found
 
 
-def _skipped(records: list[dict[str, Any]], prefix: str) -> bool:
-    """Whether the section skipped itself (real data absent); its one record must then say
-    what to set or install."""
+def _unless_skipped(records: list[dict[str, Any]], prefix: str) -> None:
+    """Skip the test when the section ``prefix`` skipped itself (real data or evo absent);
+    its one record must then say what to set or install."""
     first = _by_prefix(records, prefix)[0]
-    if "skipped" not in first:
-        return False
-    assert len(_by_prefix(records, prefix)) == 1
-    assert "set VO_SHARED_DATA" in first["skipped"] or "pip install" in first["skipped"]
-    return True
+    if "skipped" in first:
+        assert len(_by_prefix(records, prefix)) == 1
+        assert "set VO_SHARED_DATA" in first["skipped"] or "pip install" in first["skipped"]
+        pytest.skip(f"the {prefix} benchmark skipped itself: {first['skipped']}")
 
 
 def _timing(value: dict[str, Any]) -> None:
@@ -115,7 +114,7 @@ def _timing(value: dict[str, Any]) -> None:
 @pytest.mark.slow
 def test_every_section_reports_with_its_config_and_machine(records: list[dict]) -> None:
     sections = {r["bench"].split("/")[0].split(".")[0] for r in records}
-    assert sections == set(SECTIONS)
+    assert sections == set(ORDER) == set(SECTIONS.names())
     for record in records:
         if "skipped" in record:
             continue
@@ -197,9 +196,6 @@ def test_data_records_compare_the_loaders_with_the_model(records: list[dict]) ->
     for record in loaders:
         _timing(record["batch_ms"])
         assert record["config"]["num_workers"] == 2  # as conf/data/synthetic.yaml sets
-    if not _skipped(records, "data.frames"):
-        frames = ["data.frames/quick/decoding", "data.frames/quick/cached"]
-        _section(records, "data.frames", frames, FRAMES)
     ratios = _section(
         records, "data.vs_model", ["data.vs_model/decoding", "data.vs_model/cached"], VS_MODEL
     )
@@ -208,6 +204,13 @@ def test_data_records_compare_the_loaders_with_the_model(records: list[dict]) ->
         assert record["model_from"] == "model section"
         full = model["model/default/full"]["train_windows_per_s"]
         assert record["ratio_vs_full"] == pytest.approx(loader["windows_per_s"] / full, rel=1e-2)
+
+
+@pytest.mark.slow
+def test_data_frames_records_of_the_real_kitti_frames(records: list[dict]) -> None:
+    _unless_skipped(records, "data.frames")
+    frames = ["data.frames/quick/decoding", "data.frames/quick/cached"]
+    _section(records, "data.frames", frames, FRAMES)
 
 
 @pytest.mark.slow
@@ -222,23 +225,29 @@ def test_streaming_records_and_a_state_of_constant_size(records: list[dict]) -> 
 
 
 @pytest.mark.slow
-def test_metric_and_synthetic_records(records: list[dict]) -> None:
-    if not _skipped(records, "metrics"):
-        names = ["metrics/kitti_drift", "metrics/ate_sim3", "metrics/rpe_1_frame"]
-        for record in _section(records, "metrics", names, METRIC):
-            assert record["config"]["poses"] == 1200
-    if not _skipped(records, "metrics.cli"):
-        names = ["metrics.cli/kitti", "metrics.cli/ate", "metrics.cli/rpe"]
-        for record in _section(records, "metrics.cli", names, METRIC_CLI):
-            for key in ("wall", "cpu", "baseline_wall", "baseline_cpu"):
-                _timing(record[key])
-                assert record[key]["repeats"] == record["config"]["rounds"] == 3
-            # One baseline serves every command: the runs are interleaved in one loop.
-            assert (
-                record["baseline_wall"] == records_by(records, "metrics.cli/kitti")["baseline_wall"]
-            )
-            ratio = record["wall"]["median_ms"] / record["baseline_wall"]["median_ms"]
-            assert record["ratio_wall"] == pytest.approx(ratio, abs=1e-3)
+def test_metric_records(records: list[dict]) -> None:
+    _unless_skipped(records, "metrics")
+    names = ["metrics/kitti_drift", "metrics/ate_sim3", "metrics/rpe_1_frame"]
+    for record in _section(records, "metrics", names, METRIC):
+        assert record["config"]["poses"] == 1200
+
+
+@pytest.mark.slow
+def test_metric_cli_records_share_one_interleaved_baseline(records: list[dict]) -> None:
+    _unless_skipped(records, "metrics.cli")
+    names = ["metrics.cli/kitti", "metrics.cli/ate", "metrics.cli/rpe"]
+    for record in _section(records, "metrics.cli", names, METRIC_CLI):
+        for key in ("wall", "cpu", "baseline_wall", "baseline_cpu"):
+            _timing(record[key])
+            assert record[key]["repeats"] == record["config"]["rounds"] == 3
+        # One baseline serves every command: the runs are interleaved in one loop.
+        assert record["baseline_wall"] == records_by(records, "metrics.cli/kitti")["baseline_wall"]
+        ratio = record["wall"]["median_ms"] / record["baseline_wall"]["median_ms"]
+        assert record["ratio_wall"] == pytest.approx(ratio, abs=1e-3)
+
+
+@pytest.mark.slow
+def test_synthetic_records(records: list[dict]) -> None:
     synthetic = _by_prefix(records, "synthetic")
     assert len(synthetic) == 6
     for record in synthetic:
@@ -256,7 +265,9 @@ def _tool() -> ModuleType:
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--only", "model,speed"], "--only 'model,speed': unknown sections ['speed']"),
+        (["--only", "model,speed"], "--only 'model,speed': unknown benchmark section 'speed'"),
+        (["--only", "metric"], "Registered benchmark sections: data, metrics, model,"),
+        (["--only", "metric"], "Did you mean 'metrics'?"),
         (["--threads", "0"], "--threads 0: expected a positive number"),
         (["--device", "tpu"], "--device 'tpu': expected cpu or cuda"),
     ],
@@ -276,8 +287,20 @@ def test_cuda_without_a_gpu_says_so() -> None:
         RunOptions(device="cuda").check()
 
 
+def test_help_lists_every_section_with_its_description(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        _tool().main(["--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    for name in ORDER:
+        assert f"{name:<10} {SECTIONS.get(name).description}" in text
+
+
 def test_sections_run_in_their_fixed_order() -> None:
-    assert parse_sections(None) == list(SECTIONS)
+    assert ORDER == ("model", "precision", "data", "streaming", "metrics", "synthetic")
+    assert parse_sections(None) == list(ORDER)
     assert parse_sections("metrics, model") == ["model", "metrics"]
     with pytest.raises(ConfigError, match="expected a comma-separated list"):
         parse_sections(",")

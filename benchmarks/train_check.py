@@ -1,6 +1,6 @@
 """A timed real training and its achieved TFLOP/s against the device's bf16 peak.
 
-    python -m vo.bench.train_check [--steps N] [--warmup N] [--dry-run] [OVERRIDE ...]
+    python -m benchmarks.train_check [--steps N] [--warmup N] [--dry-run] [OVERRIDE ...]
 
 Composes ``conf/train.yaml`` with the overrides as ``python -m vo.train`` does, and trains
 with the project's own `VODataModule`, `VOModule` and a Lightning ``Trainer`` of the
@@ -11,7 +11,7 @@ without waiting for data) and from one batch's end to the next (the whole loop, 
 included). The first ``--warmup`` steps are not counted (cuDNN autotuning, allocator,
 compilation).
 
-FLOPs per step are counted once on the meta device (`vo.bench.model.count_gflop`: the
+FLOPs per step are counted once on the meta device (`benchmarks.model.count_gflop`: the
 convolutions and matrix products of forward and backward, at the composed shapes), so
 achieved TFLOP/s = GFLOP per step / median step time. The peak is the dense bf16 Tensor
 Core rate from `BF16_PEAK_TFLOPS`, looked up by the device's name and printed with its
@@ -39,8 +39,8 @@ import torch
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-from vo.bench.harness import environment, sync
-from vo.bench.model import ModelCase, count_gflop
+from benchmarks.harness import environment, sync
+from benchmarks.model import ModelCase, count_gflop
 from vo.config import to_plain, validate
 
 log = logging.getLogger(__name__)
@@ -205,7 +205,7 @@ def train_check(overrides: Sequence[str], steps: int, warmup: int) -> dict[str, 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse the arguments, train, print the record; return the exit status."""
     parser = argparse.ArgumentParser(
-        prog="python -m vo.bench.train_check", description=__doc__.split("\n\n")[0]
+        prog="python -m benchmarks.train_check", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--steps", type=int, default=300, help="training steps (default 300)")
     parser.add_argument("--warmup", type=int, default=20, help="uncounted first steps")

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from vo.bench.harness import RunOptions
-from vo.bench.metrics import bench_metrics, bench_metrics_cli, run_process
+from benchmarks.harness import RunOptions
+from benchmarks.metrics import bench_metrics, bench_metrics_cli, run_process
 
 
 def test_skips_with_a_reason_without_the_kitti_files(

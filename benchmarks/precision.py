@@ -1,6 +1,6 @@
 """Whole training steps in each precision and memory format, interleaved, as ratios to float32.
 
-For the default case's two variants (`vo.bench.model.model_cases`: the embedded default
+For the default case's two variants (`benchmarks.model.model_cases`: the embedded default
 run, full model and tracking only), four networks of the same initial weights train on the
 same random batch: ``float32``; ``bf16-mixed`` (bf16 autocast around forward and loss,
 float32 weights, gradients and optimiser, as Lightning's ``precision="bf16-mixed"`` does);
@@ -34,8 +34,8 @@ from typing import Any
 import torch
 from torch import nn
 
-from vo.bench.harness import RunOptions, Timing, autocast, environment, rate, stopwatch
-from vo.bench.model import Inputs, ModelCase, build_case, model_cases
+from benchmarks.harness import RunOptions, Timing, autocast, environment, rate, stopwatch
+from benchmarks.model import Inputs, ModelCase, build_case, model_cases
 from vo.models.network import BeyondTrackingNet
 
 

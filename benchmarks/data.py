@@ -32,9 +32,9 @@ from typing import Any
 
 import torch
 
-from vo.bench.harness import RunOptions, Timing, compose_run, environment, rate, time_work
-from vo.bench.metrics import shared_data
-from vo.bench.model import QUICK_OVERRIDES, consumption
+from benchmarks.harness import RunOptions, Timing, compose_run, environment, rate, time_work
+from benchmarks.model import QUICK_OVERRIDES, consumption
+from tests.shared_data import absent, shared_data
 from vo.data.cache import ensure_frames
 from vo.data.datamodule import VODataModule
 from vo.data.kitti import KittiSource
@@ -129,8 +129,8 @@ def _read_windows(dataset: WindowDataset, windows: int, order: Iterator[int]) ->
 def bench_frames(options: RunOptions, workdir: Path) -> list[dict[str, Any]]:
     """One loader process on the real KITTI 07 frames: decoding, cached, and cache building."""
     kitti = shared_data() / "kitti_mini"
-    if not (kitti / "sequences" / "07").is_dir():
-        reason = f"{kitti / 'sequences' / '07'} is absent; set VO_SHARED_DATA to the folder"
+    reason = absent(kitti / "sequences" / "07")
+    if reason is not None:
         return [{"bench": "data.frames", "skipped": reason}]
     seq = KittiSource(kitti, "image_0").load("07")
     if options.quick:  # the first frames only: building the cache decodes every frame

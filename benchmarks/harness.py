@@ -28,9 +28,6 @@ from omegaconf import OmegaConf
 
 from vo.errors import ConfigError
 
-SECTIONS = ("model", "precision", "data", "streaming", "metrics", "synthetic")
-"""The benchmark sections, in the order `tools/bench.py` runs them."""
-
 # The paper case is timed from random weights: no FlowNetS checkpoint on the bench machine.
 CASES = {"default": [], "paper": ["+experiment=kitti_paper", "model.encoder.pretrained=scratch"]}
 """Overrides of ``conf/train.yaml`` for the embedded default run and the paper's setting."""

@@ -1,8 +1,8 @@
 """Timing of KITTI drift, Sim(3) ATE and 1-frame RPE on KITTI 00, each beside evo.
 
 The data are the 4541-pose KITTI 00 ground truth and ORB-SLAM2 estimate in
-``trajectories/kitti`` of the shared data folder (``VO_SHARED_DATA`` overrides
-``../shared/data``, as in the tests); the quick mode takes their first `QUICK_POSES`. The
+``trajectories/kitti`` of the shared data folder (`tests.shared_data`: ``VO_SHARED_DATA``
+or ``../shared/data``, as in the tests); the quick mode takes their first `QUICK_POSES`. The
 reference for each of ours does the same work in the same run: evo's Sim(3) ``align`` +
 ``APE`` for ATE, evo's ``RPE`` for translation and for rotation for RPE; evo has no KITTI
 drift, so the drift is timed beside a direct transcription of the devkit's loops (every
@@ -32,13 +32,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vo.bench.harness import RunOptions, Timing, environment, time_work
+from benchmarks import ROOT
+from benchmarks.harness import RunOptions, Timing, environment, time_work
+from tests.shared_data import absent, shared_data
 from vo.metrics.ate import ate
 from vo.metrics.kitti import DEVKIT_LENGTHS, DEVKIT_STEP, kitti_drift
 from vo.metrics.rpe import rpe
 from vo.posefile import read_kitti_poses
 
-REPO = Path(__file__).resolve().parents[2]
 KITTI_GT = "trajectories/kitti/KITTI_00_gt.txt"
 KITTI_EST = "trajectories/kitti/KITTI_00_ORB.txt"
 
@@ -60,11 +61,6 @@ CLI_BASELINE = ("-c", "import numpy")
 
 QUICK_POSES = 1200
 """Poses of KITTI 00 the quick mode uses (about 1 km: every drift length has segments)."""
-
-
-def shared_data() -> Path:
-    """The shared data folder: ``$VO_SHARED_DATA`` or ``../shared/data`` beside the repo."""
-    return Path(os.environ.get("VO_SHARED_DATA", REPO.parent / "shared" / "data"))
 
 
 def _devkit_loops(gt: np.ndarray, est: np.ndarray) -> int:
@@ -200,8 +196,9 @@ def _kitti_files() -> tuple[Path, Path] | str:
     root = shared_data()
     gt_path, est_path = root / KITTI_GT, root / KITTI_EST
     for path in (gt_path, est_path):
-        if not path.is_file():
-            return f"{path} is absent; set VO_SHARED_DATA to the folder holding trajectories/"
+        reason = absent(path)
+        if reason is not None:
+            return reason
     return gt_path, est_path
 
 
@@ -249,7 +246,7 @@ def bench_metrics_cli(options: RunOptions) -> list[dict[str, object]]:
         return [{"bench": "metrics.cli", "skipped": files}]
     gt_path, est_path = files
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), env.get("PYTHONPATH", "")) if p)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
     python = sys.executable
     argvs = {"baseline": [python, *CLI_BASELINE]} | {
         name: [python, "-m", "vo.metrics", name, "--gt", str(gt_path), "--est", str(est_path)]
@@ -262,7 +259,7 @@ def bench_metrics_cli(options: RunOptions) -> list[dict[str, object]]:
     for r in range(rounds + 1):
         order = names[r % len(names) :] + names[: r % len(names)]
         for name in order:
-            w, c = run_process(argvs[name], env, REPO)
+            w, c = run_process(argvs[name], env, ROOT)
             if r > 0:  # round 0 is the warm-up
                 wall[name].append(w)
                 cpu[name].append(c)

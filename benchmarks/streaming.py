@@ -30,7 +30,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from vo.bench.harness import (
+from benchmarks.harness import (
     RunOptions,
     autocast,
     compile_network,
@@ -39,7 +39,7 @@ from vo.bench.harness import (
     prepare,
     stopwatch,
 )
-from vo.bench.model import QUICK_OVERRIDES
+from benchmarks.model import QUICK_OVERRIDES
 from vo.models.network import NetworkState, build_network
 from vo.streaming import StreamingVO
 

@@ -1,6 +1,6 @@
 """Synthetic data generator throughput: rendered frames per second, and with PNG writing.
 
-``python -m vo.bench.synthetic [--quick]`` prints one JSON object a line: rendering alone
+``python -m benchmarks.synthetic [--quick]`` prints one JSON object a line: rendering alone
 (`vo.data.synthetic_render.Renderer.render`) for the street (KITTI layout) and room (TUM
 layout) scenes at the embedded default size (384x128) and the paper's (1280x384), and
 `vo.data.synthetic.generate` end to end (scene set-up, rendering, PNG files) at the default

@@ -1,11 +1,11 @@
-"""``python -m vo.bench.gpu_report FILE...``: achieved TFLOP/s of benchmark records against
+"""``python -m benchmarks.gpu_report FILE...``: achieved TFLOP/s of benchmark records against
 the device's bf16 peak, one line a record.
 
 Reads the JSON lines of ``tools/bench.py`` (``model/...`` records: the training step
-without optimiser, ``achieved_gflop_per_s``) and the record of `vo.bench.train_check`
+without optimiser, ``achieved_gflop_per_s``) and the record of `benchmarks.train_check`
 (a real training: ``achieved_tflop_per_s``), and prints for each its name, options, step
 time, achieved TFLOP/s and the share of the bf16 peak of the device named in its ``env``
-(`vo.bench.train_check.BF16_PEAK_TFLOPS`, its source printed once). ``tools/gpu_check.sh``
+(`benchmarks.train_check.BF16_PEAK_TFLOPS`, its source printed once). ``tools/gpu_check.sh``
 ends with this report.
 """
 
@@ -17,7 +17,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from vo.bench.train_check import PEAK_SOURCE, bf16_peak
+from benchmarks.train_check import PEAK_SOURCE, bf16_peak
 
 
 def read_records(paths: Iterable[Path]) -> list[dict[str, Any]]:

@@ -40,7 +40,7 @@ import torch
 from torch import Tensor, nn
 from torch.utils.flop_counter import FlopCounterMode
 
-from vo.bench.harness import (
+from benchmarks.harness import (
     CASES,
     RunOptions,
     Timing,

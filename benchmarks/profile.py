@@ -1,7 +1,7 @@
 """A torch.profiler table of default training steps: where a step's time goes, by part and op.
 
 ``python tools/bench.py --profile [--quick] [--bf16] [--channels-last]`` profiles
-`PROFILED_STEPS` training steps (`vo.bench.precision.training_step`: forward, loss,
+`PROFILED_STEPS` training steps (`benchmarks.precision.training_step`: forward, loss,
 backward, clipping, Adam) of the default case's full model and tracking-only model after
 `WARMUP` untimed ones, and prints two tables per case: the parts (the network's
 ``record_function`` ranges ``vo.encoder``, ``vo.tracker``, ``vo.memory_attention``,
@@ -18,9 +18,9 @@ from collections.abc import Callable
 import torch
 from torch.profiler import ProfilerActivity, profile, record_function
 
-from vo.bench.harness import RunOptions, autocast, sync
-from vo.bench.model import build_case, model_cases
-from vo.bench.precision import make_optimizer
+from benchmarks.harness import RunOptions, autocast, sync
+from benchmarks.model import build_case, model_cases
+from benchmarks.precision import make_optimizer
 
 PROFILED_STEPS = 3
 """Steps the profiler records (its table sums them)."""

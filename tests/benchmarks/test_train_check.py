@@ -11,10 +11,10 @@ import pytest
 import torch
 from torch import nn
 
+from benchmarks.gpu_report import read_records, report_lines
+from benchmarks.model import count_gflop, gflop_of
+from benchmarks.train_check import DRY_RUN, bf16_peak, compose_training, model_case, train_check
 from tests.commands import REPO
-from vo.bench.gpu_report import read_records, report_lines
-from vo.bench.model import count_gflop, gflop_of
-from vo.bench.train_check import DRY_RUN, bf16_peak, compose_training, model_case, train_check
 
 
 def test_one_convolution_counts_as_a_hand_count() -> None:
