@@ -1,7 +1,7 @@
 """Synthetic data generator throughput: rendered frames per second, and with PNG writing.
 
 ``python -m benchmarks.synthetic [--quick]`` prints one JSON object a line: rendering alone
-(`vo.data.synthetic_render.Renderer.render`) for the street (KITTI layout) and room (TUM
+(`vo.data.synthetic.render.Renderer.render`) for the street (KITTI layout) and room (TUM
 layout) scenes at the embedded default size (384x128) and the paper's (1280x384), and
 `vo.data.synthetic.generate` end to end (scene set-up, rendering, PNG files) at the default
 size. Single process; ``cpu_s`` is the process CPU time (OpenCV uses a second thread).
