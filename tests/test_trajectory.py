@@ -1,4 +1,5 @@
-"""`chain_windows`: overlapping windows back into one trajectory, and its refusals."""
+"""`vo.trajectory`: `chain_windows` (overlapping windows back into one trajectory, and its
+refusals) and `associate` (TUM's timestamp matching)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from vo.data.windows import evaluation_starts, relative_to_first
-from vo.trajectory import chain_windows
+from vo.trajectory import Trajectory, associate, chain_windows
 
 
 def random_trajectory(n: int, seed: int) -> np.ndarray:
@@ -83,3 +84,61 @@ def test_bad_windows_are_clear_errors() -> None:
     shifted[0, 0, 3] = 1.0
     with pytest.raises(ValueError, match="first pose is not the identity"):
         chain_windows([(np.arange(3), shifted)])
+
+
+def tum_associate(first: list[float], second: list[float], offset: float, max_difference: float):
+    """TUM RGB-D's ``associate.py`` ``associate``, line for line (stamps as dict keys there),
+    as the reference: every candidate pair sorted by ``(difference, a, b)``, taken greedily."""
+    first_keys, second_keys = list(first), list(second)
+    potential_matches = [
+        (abs(a - (b + offset)), a, b)
+        for a in first_keys
+        for b in second_keys
+        if abs(a - (b + offset)) < max_difference
+    ]
+    potential_matches.sort()
+    matches = []
+    for _, a, b in potential_matches:
+        if a in first_keys and b in second_keys:
+            first_keys.remove(a)
+            second_keys.remove(b)
+            matches.append((a, b))
+    matches.sort()
+    return matches
+
+
+def test_associate_takes_the_closest_pair_first_and_returns_input_indices() -> None:
+    # 0.1 is 0.002 from 0.102 and 0.008 from 0.092: the closer pair wins and 0.092 is then
+    # free for nothing else within 0.02 s; second is unsorted, indices are into the input.
+    first = np.array([0.0, 0.1, 0.5])
+    second = np.array([0.102, 0.004, 0.092, 0.9])
+    np.testing.assert_array_equal(associate(first, second), [[0, 1], [1, 0]])
+    assert associate(first, second).dtype == np.int64
+
+
+def test_associate_bound_is_strict_and_offset_shifts_the_second_list() -> None:
+    # Differences of exactly 0.25 (representable in binary): excluded by the strict bound.
+    assert associate(np.array([1.0]), np.array([0.75]), max_difference=0.25).shape == (0, 2)
+    assert associate(np.array([1.0]), np.array([0.75]), max_difference=0.5).tolist() == [[0, 0]]
+    # second + offset is compared: 0.5 + 0.5 matches 1.0 exactly.
+    pairs = associate(np.array([1.0, 2.0]), np.array([0.5]), offset=0.5, max_difference=0.01)
+    assert pairs.tolist() == [[0, 0]]
+    assert associate(np.zeros(0), np.array([1.0])).shape == (0, 2)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_associate_matches_tums_script(seed: int) -> None:
+    # Dense stamps (mean gap 0.01 s, bound 0.02 s, an offset): many competing candidates.
+    rng = np.random.default_rng(seed)
+    first = np.cumsum(rng.uniform(0.001, 0.02, size=80))
+    second = rng.permutation(np.cumsum(rng.uniform(0.001, 0.02, size=70)))
+    offset = 0.003
+    pairs = associate(first, second, offset=offset, max_difference=0.02)
+    expected = tum_associate(first.tolist(), second.tolist(), offset, 0.02)
+    assert len(expected) > 30
+    assert [(first[i], second[j]) for i, j in pairs] == expected
+
+
+def test_trajectory_length_is_its_pose_count() -> None:
+    poses = random_trajectory(5, seed=4)
+    assert len(Trajectory(poses)) == 5 and Trajectory(poses).stamps is None

@@ -3,37 +3,23 @@
 KITTI: one row per frame, 12 numbers, the row-major 3x4 camera-to-world matrix.
 TUM: ``timestamp tx ty tz qx qy qz qw`` per row, ``#`` comments allowed.
 Every parse error names the file, the 1-based line, the value and what was expected.
+The readers return a `vo.trajectory.Trajectory`; `data_lines` and `parse_numbers` are the
+line parsers of every text file the loaders read (calibration, timestamps, image lists).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from vo.errors import DataError
 from vo.files import atomic_write_text
+from vo.trajectory import Trajectory
 
 ORTHONORMAL_TOL = 1e-3
 """Largest accepted ``max|R^T R - I|`` and ``|det R - 1|`` for a pose-file rotation."""
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """Poses with optional timestamps.
-
-    Attributes:
-        poses: ``(N, 4, 4)`` float64 camera-to-world matrices.
-        stamps: ``(N,)`` float64 seconds, or ``None`` for KITTI files.
-    """
-
-    poses: np.ndarray
-    stamps: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return int(self.poses.shape[0])
 
 
 def parse_numbers(path: Path, lineno: int, line: str, count: int) -> list[float]:

@@ -40,7 +40,7 @@ from vo.data.synthetic_render import (
 from vo.data.synthetic_scenes import room_scene, street_motion, street_scene
 from vo.errors import ConfigError, DataError
 from vo.posefile import read_kitti_poses, read_tum_trajectory
-from vo.timestamps import associate
+from vo.trajectory import associate
 
 REPO = Path(__file__).resolve().parents[2]
 H, W = 32, 96

@@ -14,7 +14,7 @@ from vo.metrics.ate import ate
 from vo.metrics.baseline import constant_velocity_trajectory
 from vo.metrics.rpe import pairs_by_frames, pairs_by_path, rpe
 from vo.metrics.stats import error_stats
-from vo.posefile import Trajectory
+from vo.trajectory import Trajectory
 
 
 def helix(num_poses: int = 60) -> np.ndarray:

@@ -44,8 +44,8 @@ from vo.data.windows import (
     training_windows,
 )
 from vo.errors import ConfigError, DataError
-from vo.posefile import Trajectory
 from vo.registry import DATASETS
+from vo.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 

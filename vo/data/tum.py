@@ -22,7 +22,7 @@ from vo.data.images import probe_image
 from vo.data.sequence import Sequence
 from vo.errors import ConfigError, DataError
 from vo.posefile import data_lines, parse_numbers, read_tum_trajectory
-from vo.timestamps import associate
+from vo.trajectory import associate
 
 log = logging.getLogger(__name__)
 
