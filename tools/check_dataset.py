@@ -19,12 +19,12 @@ from pathlib import Path
 from vo.data.headers import check_frames
 from vo.data.images import load_frame
 from vo.data.kitti import CAMERAS, KittiSource
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.data.tum import TumSource
 from vo.errors import VOError, report_error
 
 
-def _decode_all(sequence: Sequence, decode: bool) -> None:
+def _decode_all(sequence: ImageSequence, decode: bool) -> None:
     if not decode:
         check_frames([sequence], sequence.name, progress=False)
         return
@@ -33,7 +33,7 @@ def _decode_all(sequence: Sequence, decode: bool) -> None:
         load_frame(frame, sequence.grey, sequence.image_size, height, width)
 
 
-def _row(sequence: Sequence, camera: str, listed: int, note: str) -> list[str]:
+def _row(sequence: ImageSequence, camera: str, listed: int, note: str) -> list[str]:
     height, width = sequence.image_size
     duration = float(sequence.stamps[-1] - sequence.stamps[0])
     poses = "-" if sequence.poses is None else str(len(sequence.poses))

@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 from tests.data.layouts import write_tum
 from tests.data.test_datamodule import CONF, data_cfg
 from vo.data.datamodule import VODataModule
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.data.windows import WindowDraw, window_span
 from vo.errors import ConfigError
 
@@ -27,9 +27,9 @@ PAPER_TRAINING_FRAMES = (
 """Frames of the 19 TUM training sequences in the paper's supplementary table."""
 
 
-def fake(n: int, name: str = "s") -> Sequence:
+def fake(n: int, name: str = "s") -> ImageSequence:
     """A sequence of ``n`` frames whose files are never read (for window arithmetic)."""
-    return Sequence(
+    return ImageSequence(
         name,
         Path(name),
         tuple(Path(f"{i}.png") for i in range(n)),

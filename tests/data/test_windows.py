@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from tests.data.layouts import write_kitti
 from vo.data.augment import WindowAugment
 from vo.data.kitti import KittiSource
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.data.tum import TumSource
 from vo.data.windows import (
     WindowDataset,
@@ -61,7 +61,7 @@ def test_relative_to_first_against_numpy_inverse() -> None:
 
 
 def _dataset(
-    sequences: list[Sequence],
+    sequences: list[ImageSequence],
     windows: np.ndarray,
     seq_len: int = 11,
     stride: int = 1,

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from vo.data.images import load_frame
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.errors import DataError
 from vo.files import file_mode
 
@@ -36,7 +36,7 @@ CACHE_VERSION = 1
 """Bump when the decoding or resizing changes, so old cache files are not reused."""
 
 
-def _key(sequence: Sequence, height: int, width: int) -> str:
+def _key(sequence: ImageSequence, height: int, width: int) -> str:
     stats = []
     for frame in sequence.frames:
         st = frame.stat()
@@ -45,7 +45,7 @@ def _key(sequence: Sequence, height: int, width: int) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-def cache_path(directory: Path, sequence: Sequence, height: int, width: int) -> Path:
+def cache_path(directory: Path, sequence: ImageSequence, height: int, width: int) -> Path:
     """Where the cache of ``sequence`` at ``height`` x ``width`` lives under ``directory``."""
     safe = re.sub(r"[^A-Za-z0-9_.-]", "_", sequence.name)
     return directory / f"{safe}_{height}x{width}_{_key(sequence, height, width)}.npy"
@@ -62,7 +62,7 @@ def open_frames(path: Path) -> np.ndarray:
 
 
 def ensure_frames(
-    directory: Path, sequence: Sequence, height: int, width: int, threads: int | None = None
+    directory: Path, sequence: ImageSequence, height: int, width: int, threads: int | None = None
 ) -> Path:
     """Build the cache of ``sequence`` unless it exists; return its path.
 
@@ -93,7 +93,7 @@ def ensure_frames(
 
 
 def _build(
-    path: Path, sequence: Sequence, shape: tuple[int, int, int, int], threads: int | None
+    path: Path, sequence: ImageSequence, shape: tuple[int, int, int, int], threads: int | None
 ) -> None:
     start = time.perf_counter()
     # Streamed into a memory map: a whole KITTI sequence at 1280x384 is several GB, too

@@ -35,7 +35,7 @@ from vo.data.augment import WindowAugment
 from vo.data.cache import ensure_frames
 from vo.data.headers import check_frames
 from vo.data.sampling import EpochSampler, ResumableLoader
-from vo.data.sequence import SPLITS, Sequence, SequenceSource
+from vo.data.sequence import SPLITS, ImageSequence, SequenceSource
 from vo.data.windows import (
     WindowDataset,
     WindowDraw,
@@ -216,7 +216,7 @@ class VODataModule(L.LightningDataModule):
         skip = MODULE_KEYS | MODEL_KEYS | set(OPTIONAL_KEYS)
         self.plugin_cfg = {k: v for k, v in cfg.items() if k not in skip}
         self._source: SequenceSource | None = None
-        self._sequences: dict[str, list[Sequence]] = {}
+        self._sequences: dict[str, list[ImageSequence]] = {}
         self._datasets: dict[str, WindowDataset] = {}
         self._mean_motion: np.ndarray | None = None
 
@@ -283,7 +283,7 @@ class VODataModule(L.LightningDataModule):
                 )
         return list(names)
 
-    def sequences(self, split: str) -> list[Sequence]:
+    def sequences(self, split: str) -> list[ImageSequence]:
         """The loaded sequences of ``split`` (read once; training and validation need poses)."""
         if split not in self._sequences:
             loaded = [self._load(split, n) for n in self.sequence_names(split)]
@@ -297,7 +297,7 @@ class VODataModule(L.LightningDataModule):
             self._sequences[split] = loaded
         return self._sequences[split]
 
-    def _load(self, split: str, name: str) -> Sequence:
+    def _load(self, split: str, name: str) -> ImageSequence:
         """Load sequence ``name`` of ``split``; an absent one names the config key to set."""
         try:
             return self.source.load(name, require_poses=split != "test")
@@ -313,7 +313,7 @@ class VODataModule(L.LightningDataModule):
                 err.line,
             ) from None
 
-    def _sequence(self, split: str, name: str) -> Sequence:
+    def _sequence(self, split: str, name: str) -> ImageSequence:
         for seq in self.sequences(split):
             if seq.name == name:
                 return seq

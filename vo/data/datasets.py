@@ -8,12 +8,11 @@ module's.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from collections.abc import Sequence as Seq
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from vo.data.kitti import KittiSource
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.data.tum import TumSource
 from vo.data.video import ImageFolderSource, VideoSource
 from vo.errors import ConfigError
@@ -30,7 +29,7 @@ def kitti(root: str, camera: str) -> KittiSource:
 def tum(
     root: str,
     camera: str,
-    intrinsics: Mapping[str, Seq[float]],
+    intrinsics: Mapping[str, Sequence[float]],
     offset: float,
     max_difference: float,
 ) -> TumSource:
@@ -66,7 +65,7 @@ class SyntheticSource:
         """Sequence names of ``split`` (``train``, ``val`` or ``test``)."""
         return list(self._split[split])
 
-    def load(self, name: str, require_poses: bool = True) -> Sequence:
+    def load(self, name: str, require_poses: bool = True) -> ImageSequence:
         """Read a generated sequence with the layout's real loader."""
         return self.inner.load(name, require_poses)
 
@@ -98,12 +97,12 @@ def synthetic(
 
 
 @DATASETS.register("video", "a video file (OpenCV VideoCapture), no ground truth: vo.eval only")
-def video(path: str, intrinsics: Seq[float] | None, fps: float | None) -> VideoSource:
+def video(path: str, intrinsics: Sequence[float] | None, fps: float | None) -> VideoSource:
     """One video; see `vo.data.video` for its timestamps and default intrinsics."""
     return VideoSource(path, intrinsics, fps)
 
 
 @DATASETS.register("images", "a folder of PNG/JPEG frames, no ground truth: vo.eval only")
-def images(path: str, intrinsics: Seq[float] | None, fps: float) -> ImageFolderSource:
+def images(path: str, intrinsics: Sequence[float] | None, fps: float) -> ImageFolderSource:
     """One folder of frames in name order; see `vo.data.video` for their timestamps."""
     return ImageFolderSource(path, intrinsics, fps)

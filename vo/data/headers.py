@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import logging
 import struct
-from collections.abc import Sequence as Seq
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
 from tqdm import tqdm
 
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.errors import DataError
 
 log = logging.getLogger(__name__)
@@ -117,7 +117,7 @@ def read_header(path: Path) -> Header:
     raise DataError(path, f"not a PNG or JPEG image (starts with {head[:8]!r})")
 
 
-def frame_problems(sequence: Sequence) -> list[str]:
+def frame_problems(sequence: ImageSequence) -> list[str]:
     """Every frame of ``sequence`` whose header is bad or differs from the sequence's.
 
     Returns:
@@ -145,7 +145,9 @@ def frame_problems(sequence: Sequence) -> list[str]:
     return problems
 
 
-def check_frames(sequences: Seq[Sequence], what: str, progress: bool | None = None) -> None:
+def check_frames(
+    sequences: Sequence[ImageSequence], what: str, progress: bool | None = None
+) -> None:
     """Check the header of every frame of ``sequences`` (`frame_problems`).
 
     Args:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence as Seq
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
@@ -115,7 +115,7 @@ def to_unit(frames: np.ndarray) -> np.ndarray:
     return images
 
 
-def normalise(images: np.ndarray, mean: Seq[float], std: Seq[float]) -> np.ndarray:
+def normalise(images: np.ndarray, mean: Sequence[float], std: Sequence[float]) -> np.ndarray:
     """``(images - mean) / std`` per RGB channel.
 
     Args:

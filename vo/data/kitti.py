@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from vo.data.images import probe_image
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
 from vo.posefile import data_lines, parse_numbers, read_kitti_poses
 
@@ -112,7 +112,7 @@ class KittiSource:
         """Sequence folder names under ``sequences/``, sorted."""
         return sorted(p.name for p in (self.root / "sequences").iterdir() if p.is_dir())
 
-    def load(self, name: str, require_poses: bool = True) -> Sequence:
+    def load(self, name: str, require_poses: bool = True) -> ImageSequence:
         """Read sequence ``name``: frames, intrinsics of the camera, stamps and poses.
 
         ``times.txt`` is optional (10 Hz assumed, with a warning). Without ``poses/<XX>.txt``
@@ -153,7 +153,7 @@ class KittiSource:
                 "inference (list it in data.test_sequences only)",
             )
         size, grey = probe_image(frames[0])
-        return Sequence(
+        return ImageSequence(
             name=name,
             path=seq_dir,
             frames=frames,

@@ -13,7 +13,7 @@ SPLITS = ("train", "val", "test")
 
 
 @dataclass(frozen=True)
-class Sequence:
+class ImageSequence:
     """The usable frames of one sequence, in time order, with their ground truth.
 
     Attributes:
@@ -58,6 +58,6 @@ class SequenceSource(Protocol):
         """Names of the sequences present under the root, sorted."""
         ...
 
-    def load(self, name: str, require_poses: bool) -> Sequence:
+    def load(self, name: str, require_poses: bool) -> ImageSequence:
         """Read sequence ``name``; raise `DataError` on any problem (poses required or not)."""
         ...

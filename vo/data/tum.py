@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import logging
 import re
-from collections.abc import Mapping
-from collections.abc import Sequence as Seq
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from vo.data.images import probe_image
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
 from vo.posefile import data_lines, parse_numbers, read_tum_trajectory
 from vo.trajectory import associate
@@ -114,7 +113,7 @@ class TumSource:
         self,
         root: str | Path,
         camera: str = "auto",
-        intrinsics: Mapping[str, Seq[float]] | None = None,
+        intrinsics: Mapping[str, Sequence[float]] | None = None,
         offset: float = 0.0,
         max_difference: float = 0.02,
     ) -> None:
@@ -165,7 +164,7 @@ class TumSource:
             )
         return self.intrinsics[camera]
 
-    def load(self, name: str, require_poses: bool = True) -> Sequence:
+    def load(self, name: str, require_poses: bool = True) -> ImageSequence:
         """Read sequence ``name``; with ground truth, only associated frames are kept."""
         seq_dir = self.root / name
         rgb_path = seq_dir / "rgb.txt"
@@ -207,7 +206,7 @@ class TumSource:
                 "ground truth not found: a sequence without it can only be used for inference "
                 "(list it in data.test_sequences only)",
             )
-        return Sequence(
+        return ImageSequence(
             name=name,
             path=seq_dir,
             frames=tuple(files),

@@ -25,14 +25,14 @@ from __future__ import annotations
 
 import logging
 import re
-from collections.abc import Sequence as Seq
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from vo.data.images import probe_image
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
 
 log = logging.getLogger(__name__)
@@ -59,7 +59,7 @@ def default_intrinsics(size: tuple[int, int]) -> np.ndarray:
     return np.array([[focal, 0.0, (width - 1) / 2], [0.0, focal, (height - 1) / 2], [0, 0, 1.0]])
 
 
-def _intrinsics(values: Seq[float] | None, size: tuple[int, int]) -> np.ndarray:
+def _intrinsics(values: Sequence[float] | None, size: tuple[int, int]) -> np.ndarray:
     if values is None:
         return default_intrinsics(size)
     ok = isinstance(values, list | tuple) and len(values) == 4
@@ -131,7 +131,7 @@ class VideoSource(_OneSequence):
     """
 
     def __init__(
-        self, path: str | Path, intrinsics: Seq[float] | None = None, fps: float | None = None
+        self, path: str | Path, intrinsics: Sequence[float] | None = None, fps: float | None = None
     ) -> None:
         super().__init__(path, "video file (data.path=drive.mp4)")
         self.intrinsics = intrinsics
@@ -144,7 +144,7 @@ class VideoSource(_OneSequence):
             )
             raise DataError(self.path, f"video file {what}; set data.path to a video file")
 
-    def load(self, name: str, require_poses: bool = True) -> Sequence:
+    def load(self, name: str, require_poses: bool = True) -> ImageSequence:
         """Count the frames (one pass without colour conversion) and read their times."""
         self._check_name(name, require_poses)
         capture = open_video(self.path)
@@ -164,7 +164,7 @@ class VideoSource(_OneSequence):
             raise DataError(self.path, "no frame could be read (expected a video with frames)")
         stamps = self._stamps(np.asarray(stamps_ms, dtype=np.float64) / 1000.0, rate)
         size = (int(first.shape[0]), int(first.shape[1]))
-        return Sequence(
+        return ImageSequence(
             name=self.name,
             path=self.path,
             frames=(),
@@ -274,7 +274,7 @@ class ImageFolderSource(_OneSequence):
     """
 
     def __init__(
-        self, path: str | Path, intrinsics: Seq[float] | None = None, fps: float = 10.0
+        self, path: str | Path, intrinsics: Sequence[float] | None = None, fps: float = 10.0
     ) -> None:
         super().__init__(path, "folder of images (data.path=DIR)")
         self.intrinsics = intrinsics
@@ -310,12 +310,12 @@ class ImageFolderSource(_OneSequence):
         log.info("%s: %d images, timed by %s", self.path, len(pairs), how)
         return [p for _, p in pairs], stamps
 
-    def load(self, name: str, require_poses: bool = True) -> Sequence:
+    def load(self, name: str, require_poses: bool = True) -> ImageSequence:
         """The folder's frames; sizes are checked by the data module's header check."""
         self._check_name(name, require_poses)
         files, stamps = self.frames_and_stamps()
         size, grey = probe_image(files[0])
-        return Sequence(
+        return ImageSequence(
             name=self.name,
             path=self.path,
             frames=tuple(files),

@@ -10,7 +10,7 @@ windows chain back into one trajectory (docs/ARCHITECTURE.md, "Data sample").
 
 from __future__ import annotations
 
-from collections.abc import Sequence as Seq
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +22,7 @@ from vo.data.augment import WindowAugment
 from vo.data.cache import open_frames
 from vo.data.images import load_frame, normalise, resize_image, scale_intrinsics, to_unit
 from vo.data.sampling import draw_generator
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.data.video import VideoReader
 from vo.errors import ConfigError, DataError
 
@@ -32,7 +32,7 @@ def window_span(seq_len: int, stride: int) -> int:
     return (seq_len - 1) * stride + 1
 
 
-def check_fits(sequence: Sequence, seq_len: int, stride: int) -> None:
+def check_fits(sequence: ImageSequence, seq_len: int, stride: int) -> None:
     """Raise `DataError` when ``sequence`` is shorter than one window."""
     need = window_span(seq_len, stride)
     if len(sequence) < need:
@@ -78,7 +78,7 @@ def relative_to_first(poses: np.ndarray) -> np.ndarray:
 
 
 def training_windows(
-    sequences: Seq[Sequence], seq_len: int, stride: int, step: int, random_offset: bool
+    sequences: Sequence[ImageSequence], seq_len: int, stride: int, step: int, random_offset: bool
 ) -> np.ndarray:
     """Training windows as ``(K, 3)`` int64 rows ``(sequence, first start, choices)``.
 
@@ -130,7 +130,7 @@ class WindowDraw:
 
     def __init__(
         self,
-        sequences: Seq[Sequence],
+        sequences: Sequence[ImageSequence],
         seq_len: int,
         stride: int,
         count: int,
@@ -185,7 +185,7 @@ class WindowDraw:
         return rows
 
 
-def evaluation_windows(sequences: Seq[Sequence], seq_len: int, stride: int) -> np.ndarray:
+def evaluation_windows(sequences: Sequence[ImageSequence], seq_len: int, stride: int) -> np.ndarray:
     """Evaluation windows of every sequence, in order, as ``(K, 3)`` rows (choices 1)."""
     rows = []
     for i, seq in enumerate(sequences):
@@ -215,16 +215,16 @@ class WindowDataset(Dataset):
 
     def __init__(
         self,
-        sequences: Seq[Sequence],
+        sequences: Sequence[ImageSequence],
         windows: np.ndarray | WindowDraw,
         seq_len: int,
         stride: int,
         height: int,
         width: int,
-        mean: Seq[float],
-        std: Seq[float],
+        mean: Sequence[float],
+        std: Sequence[float],
         augment: WindowAugment | None = None,
-        cache_files: Seq[Path] | None = None,
+        cache_files: Sequence[Path] | None = None,
         seed: int = 0,
     ) -> None:
         if cache_files is not None and len(cache_files) != len(sequences):
