@@ -1,4 +1,4 @@
-"""Dashboard tags and the checkpoint callbacks built from the config."""
+"""Loggers by key, dashboard tags and the checkpoint callbacks built from the config."""
 
 from __future__ import annotations
 
@@ -7,15 +7,34 @@ from typing import Any
 
 import pytest
 from lightning.pytorch.callbacks import ModelCheckpoint
-from lightning.pytorch.loggers import WandbLogger
+from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger, WandbLogger
 
 from tests.tiny import TINY, compose_train
 from vo.callbacks import build_callbacks, build_loggers, run_tags
 from vo.config import to_plain
+from vo.errors import ConfigError
 
 
 def _cfg(tmp_path: Path, *overrides: str) -> dict[str, Any]:
     return to_plain(compose_train([*TINY, *overrides], tmp_path))
+
+
+def test_loggers_are_built_by_key_into_their_save_dir(tmp_path: Path) -> None:
+    cfg = _cfg(tmp_path, "logger=[tensorboard,csv]")
+    tensorboard, csv = build_loggers(cfg, "run", None)
+    assert isinstance(tensorboard, TensorBoardLogger) and isinstance(csv, CSVLogger)
+    # name="" and version="": no <name>/version_<n> folders inside the run folder.
+    assert Path(tensorboard.log_dir) == Path(cfg["logger"]["tensorboard"]["save_dir"])
+    assert Path(csv.log_dir) == Path(cfg["logger"]["csv"]["save_dir"])
+
+
+def test_unknown_logger_names_its_key_the_loggers_and_the_closest(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as err:
+        build_loggers({"logger": {"tensorbord": {"save_dir": str(tmp_path)}}}, "run", None)
+    assert str(err.value) == (
+        "logger.tensorbord: unknown logger 'tensorbord'. Registered loggers: csv, tensorboard, "
+        "wandb. Did you mean 'tensorboard'?"
+    )
 
 
 def test_run_tags_add_experiment_variant_and_scratch() -> None:

@@ -1,8 +1,9 @@
 """Loggers and callbacks built from the ``logger`` and ``callbacks`` config groups, and
 the checkpoint file I/O of the Trainer.
 
-Loggers are chosen by key (``tensorboard``, ``csv``, ``wandb``), not by import path, so a
-config cannot make the run construct an arbitrary object.
+Loggers are chosen by key (``tensorboard``, ``csv``, ``wandb``) in `vo.registry.LOGGERS`,
+not by import path, so a config cannot make the run construct an arbitrary object. Each
+logger registers one factory taking the run (`LoggedRun`) and the key's options.
 
 Checkpointing is two callbacks: ``last.ckpt`` every ``every_n_train_steps`` steps whatever
 the monitored metric (a monitored `ModelCheckpoint` holds every save back until the metric
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import os
 import random
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,12 +31,23 @@ from matplotlib.figure import Figure
 from vo.checkpoints import read_checkpoint
 from vo.errors import ConfigError
 from vo.files import atomic_write
-
-LOGGERS = ("tensorboard", "csv", "wandb")
-"""Keys of the ``logger`` config group's entries."""
+from vo.registry import LOGGERS
 
 WANDB_MODES = ("offline", "online", "disabled", "shared")
 """Values of ``logger.wandb.mode`` / ``WANDB_MODE`` that wandb accepts."""
+
+
+@dataclass(frozen=True)
+class LoggedRun:
+    """What a logger factory needs of the run besides its ``logger.<key>`` options (one
+    argument, so no option name can clash with it: wandb's options have a ``group``)."""
+
+    cfg: dict[str, Any]
+    """The resolved run config."""
+    name: str
+    """The run's name in dashboards (its output folder name)."""
+    group: str | None
+    """Dashboard group (the multirun folder), or ``None`` to use the config's."""
 
 
 def build_loggers(cfg: dict[str, Any], run_name: str, group: str | None) -> list[Logger]:
@@ -45,18 +58,24 @@ def build_loggers(cfg: dict[str, Any], run_name: str, group: str | None) -> list
         run_name: the run's name in dashboards (its output folder name).
         group: dashboard group (the multirun folder), or ``None`` to use the config's.
     """
-    loggers: list[Logger] = []
-    for key, options in (cfg.get("logger") or {}).items():
-        options = dict(options or {})
-        if key == "tensorboard":
-            loggers.append(TensorBoardLogger(name="", version="", **options))
-        elif key == "csv":
-            loggers.append(CSVLogger(name="", version="", **options))
-        elif key == "wandb":
-            loggers.append(_wandb_logger(cfg, options, run_name, group))
-        else:
-            raise ConfigError(f"logger.{key}: unknown logger; expected some of {LOGGERS}")
-    return loggers
+    run = LoggedRun(cfg, run_name, group)
+    return [
+        LOGGERS.create(key, options or {}, where=f"logger.{key}", run=run)
+        for key, options in (cfg.get("logger") or {}).items()
+    ]
+
+
+@LOGGERS.register("tensorboard", "TensorBoard event files: scalars, figures, hyperparameters")
+def tensorboard_logger(run: LoggedRun, **options: Any) -> TensorBoardLogger:
+    """TensorBoard writing straight into ``options["save_dir"]`` (no name/version subfolders:
+    the run folder already is the run's own)."""
+    return TensorBoardLogger(name="", version="", **options)
+
+
+@LOGGERS.register("csv", "metrics.csv and hparams.yaml: scalars only")
+def csv_logger(run: LoggedRun, **options: Any) -> CSVLogger:
+    """CSV metrics straight into ``options["save_dir"]`` (no name/version subfolders)."""
+    return CSVLogger(name="", version="", **options)
 
 
 SCRATCH = "scratch"
@@ -81,9 +100,10 @@ def run_tags(cfg: dict[str, Any]) -> list[str]:
     return tags
 
 
-def _wandb_logger(
-    cfg: dict[str, Any], options: dict[str, Any], run_name: str, group: str | None
-) -> WandbLogger:
+@LOGGERS.register("wandb", "Weights & Biases: offline by default, online with credentials")
+def wandb_logger(run: LoggedRun, **options: Any) -> WandbLogger:
+    """A wandb run named ``run.name`` in ``run.group`` (else ``options["group"]``), tagged
+    with `run_tags`, holding the run config; ``WANDB_MODE`` wins over ``options["mode"]``."""
     import wandb
 
     # WANDB_MODE wins over the config so a user can go offline/online without editing it.
@@ -105,14 +125,13 @@ def _wandb_logger(
     # reuses any run in progress: close the previous job's run so each job gets its own.
     if wandb.run is not None:
         wandb.finish()
-    tags = run_tags(cfg)
     config_group = options.pop("group", None)
     return WandbLogger(
-        name=run_name,
+        name=run.name,
         mode=mode,
-        group=group or config_group,
-        tags=tags,
-        config=cfg,
+        group=run.group or config_group,
+        tags=run_tags(run.cfg),
+        config=run.cfg,
         **options,
     )
 

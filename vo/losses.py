@@ -136,6 +136,7 @@ def _terms(
     return terms, applied
 
 
+@LOSSES.register("paper", "local + global pose error with rotation weight k (paper Section 3.5)")
 class PaperLoss(nn.Module):
     """``L_local + L_global`` of Section 3.5 with Euclidean rotation-vector errors.
 
@@ -169,6 +170,7 @@ class PaperLoss(nn.Module):
         return {"loss": loss, "local": local, "global": glob, **terms}
 
 
+@LOSSES.register("geodesic", "paper loss with geodesic rotation angle instead of vector difference")
 class GeodesicLoss(PaperLoss):
     """The paper's loss with the rotation error measured as the geodesic angle of ``R^^T R``.
 
@@ -184,6 +186,9 @@ class GeodesicLoss(PaperLoss):
     name = "geodesic"
 
 
+@LOSSES.register(
+    "uncertainty", "paper terms weighted by learned log-variances instead of k (Kendall)"
+)
 class UncertaintyLoss(nn.Module):
     """Learned homoscedastic weighting (Kendall & Cipolla 2017) instead of a hand-set ``k``.
 
@@ -239,28 +244,3 @@ class UncertaintyLoss(nn.Module):
             "log_var_trans": self.log_var_trans,
             "log_var_rot": self.log_var_rot,
         }
-
-
-@LOSSES.register("paper", "local + global pose error with rotation weight k (paper Section 3.5)")
-def paper(k: float, integrated_global: bool = False) -> PaperLoss:
-    """Build the paper's loss."""
-    return PaperLoss(k, integrated_global)
-
-
-@LOSSES.register("geodesic", "paper loss with geodesic rotation angle instead of vector difference")
-def geodesic(k: float, integrated_global: bool = False) -> GeodesicLoss:
-    """Build the geodesic-rotation variant."""
-    return GeodesicLoss(k, integrated_global)
-
-
-@LOSSES.register(
-    "uncertainty", "paper terms weighted by learned log-variances instead of k (Kendall)"
-)
-def uncertainty(
-    init_log_var_trans: float = 0.0,
-    init_log_var_rot: float = -3.0,
-    geodesic: bool = False,
-    integrated_global: bool = False,
-) -> UncertaintyLoss:
-    """Build the learned-uncertainty weighting."""
-    return UncertaintyLoss(init_log_var_trans, init_log_var_rot, geodesic, integrated_global)

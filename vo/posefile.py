@@ -5,17 +5,23 @@ TUM: ``timestamp tx ty tz qx qy qz qw`` per row, ``#`` comments allowed.
 Every parse error names the file, the 1-based line, the value and what was expected.
 The readers return a `vo.trajectory.Trajectory`; `data_lines` and `parse_numbers` are the
 line parsers of every text file the loaders read (calibration, timestamps, image lists).
+
+The formats are plugins of `vo.registry.POSE_FORMATS` (`KittiFormat`, `TumFormat`), so
+`read_trajectory` / `write_trajectory` take a format name and an unknown one gets the
+registries' error (the names, and the closest).
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from vo.errors import DataError
 from vo.files import atomic_write_text
+from vo.registry import POSE_FORMATS
 from vo.trajectory import Trajectory
 
 ORTHONORMAL_TOL = 1e-3
@@ -139,15 +145,6 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
     return Trajectory(poses, rows[:, 0].copy())
 
 
-def read_trajectory(path: str | Path, fmt: str) -> Trajectory:
-    """Read ``path`` as ``fmt`` (``"kitti"`` or ``"tum"``)."""
-    if fmt == "kitti":
-        return read_kitti_poses(path)
-    if fmt == "tum":
-        return read_tum_trajectory(path)
-    raise ValueError(f"unknown trajectory format {fmt!r}; expected 'kitti' or 'tum'")
-
-
 def write_kitti_poses(path: str | Path, poses: np.ndarray, overwrite: bool = False) -> None:
     """Write ``(N, 4, 4)`` poses as a KITTI file, atomically (never half-written)."""
     poses = np.asarray(poses, dtype=np.float64)
@@ -169,3 +166,67 @@ def write_tum_trajectory(
         for t, p, q in zip(np.asarray(stamps, dtype=np.float64), poses, quats, strict=True)
     )
     atomic_write_text(path, text, overwrite)
+
+
+class PoseFormat(Protocol):
+    """A plugin of `POSE_FORMATS`: reads and (atomically) writes one pose-file format."""
+
+    def read(self, path: str | Path) -> Trajectory:
+        """The trajectory in ``path``; `DataError` naming the file and line on bad input."""
+        ...
+
+    def write(self, path: str | Path, trajectory: Trajectory, overwrite: bool = False) -> None:
+        """Write ``trajectory`` to ``path`` (never half-written; `vo.files.atomic_write`)."""
+        ...
+
+
+@POSE_FORMATS.register("kitti", "KITTI odometry: 12 numbers a row (3x4 camera-to-world), no stamps")
+class KittiFormat:
+    """The KITTI pose-file format: `read_kitti_poses`, `write_kitti_poses` (stamps dropped)."""
+
+    def read(self, path: str | Path) -> Trajectory:
+        """The poses of ``path``; ``stamps`` is ``None``."""
+        return read_kitti_poses(path)
+
+    def write(self, path: str | Path, trajectory: Trajectory, overwrite: bool = False) -> None:
+        """Write ``trajectory.poses`` to ``path``, atomically; its stamps are not written."""
+        write_kitti_poses(path, trajectory.poses, overwrite)
+
+
+@POSE_FORMATS.register("tum", "TUM RGB-D: 't tx ty tz qx qy qz qw' a row, increasing stamps")
+class TumFormat:
+    """The TUM trajectory format: `read_tum_trajectory`, `write_tum_trajectory`."""
+
+    def read(self, path: str | Path) -> Trajectory:
+        """The stamped poses of ``path``."""
+        return read_tum_trajectory(path)
+
+    def write(self, path: str | Path, trajectory: Trajectory, overwrite: bool = False) -> None:
+        """Write ``trajectory`` to ``path``, atomically; it must have stamps."""
+        if trajectory.stamps is None:
+            raise ValueError(
+                f"{path}: a TUM trajectory file needs timestamps; this trajectory has none "
+                "(write it as 'kitti', or give it stamps)"
+            )
+        write_tum_trajectory(path, trajectory.stamps, trajectory.poses, overwrite)
+
+
+def pose_format(fmt: str) -> PoseFormat:
+    """The `POSE_FORMATS` plugin named ``fmt`` (``"kitti"`` or ``"tum"``).
+
+    Raises:
+        ConfigError: unknown ``fmt``; the message lists the formats and the closest one.
+    """
+    return POSE_FORMATS.create(fmt, {})
+
+
+def read_trajectory(path: str | Path, fmt: str) -> Trajectory:
+    """Read ``path`` as pose format ``fmt`` (`pose_format`)."""
+    return pose_format(fmt).read(path)
+
+
+def write_trajectory(
+    path: str | Path, fmt: str, trajectory: Trajectory, overwrite: bool = False
+) -> None:
+    """Write ``trajectory`` to ``path`` in pose format ``fmt`` (`pose_format`), atomically."""
+    pose_format(fmt).write(path, trajectory, overwrite)

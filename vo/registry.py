@@ -1,14 +1,18 @@
-"""Plugin registries: encoders, trackers, memory policies, attention, losses and datasets.
+"""Plugin registries: encoders, trackers, memory policies, attention, losses, datasets,
+loggers and pose-file formats.
 
-A plugin registers under a short name with a one-line description and is built from a
-config mapping that holds ``name`` plus the plugin's keyword arguments. Configs can only
-name what a registry holds: there is no import-path escape hatch (``_target_``), so a YAML
-file can never make the code call an arbitrary callable.
+A plugin registers under a short name with a one-line description: the class itself, or one
+factory function where the class needs arguments that are not the config's (a logger gets
+the run's name). It is built from a config mapping that holds ``name`` plus the plugin's
+keyword arguments (`Registry.build`), or from a name and a mapping of arguments where the
+name is a config key (`Registry.create`: ``logger.<name>``). Configs can only name what a
+registry holds: there is no import-path escape hatch (``_target_``), so a YAML file can never
+make the code call an arbitrary callable. An unknown name is one error everywhere: it lists
+the registered names and the closest match.
 """
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import inspect
 from collections.abc import Callable, Iterator, Mapping
@@ -22,7 +26,8 @@ T = TypeVar("T", bound=Callable[..., Any])
 
 @dataclass(frozen=True)
 class Plugin:
-    """One registered plugin: its short name, description and factory."""
+    """One registered plugin: its short name, description and factory (a class, whose
+    ``__init__`` takes the config's arguments, or a function)."""
 
     name: str
     description: str
@@ -47,7 +52,8 @@ class Registry(Generic[T]):
         self._loaded = False
 
     def register(self, name: str, description: str) -> Callable[[T], T]:
-        """Decorator registering ``factory`` under ``name``; names are unique per registry."""
+        """Decorator registering ``factory`` (a class or a function) under ``name``; names are
+        unique per registry. Returns ``factory`` unchanged."""
 
         def decorator(factory: T) -> T:
             if name in self._plugins and self._plugins[name].factory is not factory:
@@ -76,14 +82,29 @@ class Registry(Generic[T]):
         self._load()
         return name in self._plugins
 
-    def get(self, name: str) -> Plugin:
-        """The plugin registered as ``name``; unknown names list the choices and closest match."""
+    def get(self, name: str, where: str | None = None) -> Plugin:
+        """The plugin registered as ``name``.
+
+        Args:
+            name: the registered name.
+            where: the config key that gave ``name`` (``"logger.tensorbord"``), named first in
+                the error.
+
+        Raises:
+            ConfigError: unknown ``name``; the message lists the registered names and the
+                closest one.
+        """
         self._load()
         if name not in self._plugins:
+            # Imported here: only an unknown name needs it, and pose files are read by the
+            # metrics command, which starts faster without it.
+            import difflib
+
             close = difflib.get_close_matches(str(name), list(self._plugins), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
+            prefix = f"{where}: " if where else ""
             raise ConfigError(
-                f"unknown {self.kind} {name!r}. Registered {self.plural}: "
+                f"{prefix}unknown {self.kind} {name!r}. Registered {self.plural}: "
                 f"{', '.join(self.names())}.{hint}"
             )
         return self._plugins[name]
@@ -92,8 +113,25 @@ class Registry(Generic[T]):
         """Build a plugin from ``cfg`` (``name`` plus keyword arguments) and ``extra`` kwargs."""
         if "name" not in cfg:
             raise ConfigError(f"a {self.kind} config needs a 'name' key; got keys {sorted(cfg)}")
-        kwargs = {k: v for k, v in cfg.items() if k != "name"}
-        plugin = self.get(str(cfg["name"]))
+        return self.create(str(cfg["name"]), {k: v for k, v in cfg.items() if k != "name"}, **extra)
+
+    def create(
+        self, name: str, kwargs: Mapping[str, Any], /, where: str | None = None, **extra: Any
+    ) -> Any:
+        """Build plugin ``name`` with the config's ``kwargs`` and the caller's ``extra`` kwargs.
+
+        Args:
+            name: the registered name.
+            kwargs: the plugin's arguments from the config.
+            where: the config key that gave ``name``, for the unknown-name error (`get`).
+            extra: arguments the caller adds (a tracker's ``in_channels``), not the config's.
+
+        Raises:
+            ConfigError: unknown ``name`` (`get`), or ``kwargs`` that the plugin's signature
+                does not accept (the message lists what it accepts).
+        """
+        plugin = self.get(name, where)
+        kwargs = dict(kwargs)
         # Check the keys against the signature instead of catching TypeError from the call,
         # which would also turn bugs inside the plugin into "bad arguments".
         signature = inspect.signature(plugin.factory)
@@ -114,7 +152,11 @@ MEMORY_POLICIES: Registry[Any] = Registry(
 )
 ATTENTIONS: Registry[Any] = Registry("attention", ("vo.models.attention",))
 LOSSES: Registry[Any] = Registry("loss", ("vo.losses",), plural="losses")
-DATASETS: Registry[Any] = Registry("dataset", ("vo.data.datasets",))
+DATASETS: Registry[Any] = Registry(
+    "dataset", ("vo.data.kitti", "vo.data.tum", "vo.data.video", "vo.data.datasets")
+)
+LOGGERS: Registry[Any] = Registry("logger", ("vo.callbacks",))
+POSE_FORMATS: Registry[Any] = Registry("pose format", ("vo.posefile",))
 
 REGISTRIES: dict[str, Registry[Any]] = {
     "encoder": ENCODERS,
@@ -124,3 +166,5 @@ REGISTRIES: dict[str, Registry[Any]] = {
     "loss": LOSSES,
     "dataset": DATASETS,
 }
+"""The registries of the model, loss and data config groups, by config group: what
+``python -m vo.plugins`` lists (loggers and pose formats are not config groups' plugins)."""

@@ -1,40 +1,22 @@
-"""Dataset plugins in `vo.registry.DATASETS`: ``kitti``, ``tum``, ``synthetic``, ``video`` and
-``images``.
+"""The ``synthetic`` dataset plugin of `vo.registry.DATASETS`.
 
-Each builds a `vo.data.sequence.SequenceSource` from the dataset-specific keys of a data
-config (``conf/data/<name>.yaml``); the window, batching and cache keys are the data
-module's.
+Every dataset plugin builds a `vo.data.sequence.SequenceSource` from the dataset-specific
+keys of a data config (``conf/data/<name>.yaml``); the window, batching and cache keys are
+the data module's. The loaders register themselves as they are, their ``__init__`` arguments
+being the config's keys: ``kitti`` (`vo.data.kitti.KittiSource`), ``tum``
+(`vo.data.tum.TumSource`), ``video`` and ``images`` (`vo.data.video`). ``synthetic`` is a
+factory, since it generates the data set (once) before a loader reads it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from vo.data.kitti import KittiSource
 from vo.data.sequence import ImageSequence
 from vo.data.tum import TumSource
-from vo.data.video import ImageFolderSource, VideoSource
 from vo.errors import ConfigError
 from vo.registry import DATASETS
-
-
-@DATASETS.register("kitti", "KITTI odometry: sequences/<XX>/image_N/, calib.txt, times.txt, poses/")
-def kitti(root: str, camera: str) -> KittiSource:
-    """KITTI odometry root; ``camera`` is ``image_0`` (grey) .. ``image_3``."""
-    return KittiSource(root, camera)
-
-
-@DATASETS.register("tum", "TUM RGB-D: <seq>/rgb.txt, rgb/, groundtruth.txt (TUM association)")
-def tum(
-    root: str,
-    camera: str,
-    intrinsics: Mapping[str, Sequence[float]],
-    offset: float,
-    max_difference: float,
-) -> TumSource:
-    """Folder of TUM RGB-D sequences with TUM's association of frames to poses."""
-    return TumSource(root, camera, intrinsics, offset, max_difference)
 
 
 class SyntheticSource:
@@ -94,15 +76,3 @@ def synthetic(
     if layout == "kitti":
         return SyntheticSource(KittiSource(path, camera="image_2"), held_out)
     return SyntheticSource(TumSource(path), held_out)
-
-
-@DATASETS.register("video", "a video file (OpenCV VideoCapture), no ground truth: vo.eval only")
-def video(path: str, intrinsics: Sequence[float] | None, fps: float | None) -> VideoSource:
-    """One video; see `vo.data.video` for its timestamps and default intrinsics."""
-    return VideoSource(path, intrinsics, fps)
-
-
-@DATASETS.register("images", "a folder of PNG/JPEG frames, no ground truth: vo.eval only")
-def images(path: str, intrinsics: Sequence[float] | None, fps: float) -> ImageFolderSource:
-    """One folder of frames in name order; see `vo.data.video` for their timestamps."""
-    return ImageFolderSource(path, intrinsics, fps)

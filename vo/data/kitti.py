@@ -18,6 +18,7 @@ from vo.data.images import probe_image
 from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
 from vo.posefile import data_lines, parse_numbers, read_kitti_poses
+from vo.registry import DATASETS
 
 log = logging.getLogger(__name__)
 
@@ -87,6 +88,7 @@ def list_frames(image_dir: Path) -> tuple[Path, ...]:
     return tuple(files)
 
 
+@DATASETS.register("kitti", "KITTI odometry: sequences/<XX>/image_N/, calib.txt, times.txt, poses/")
 class KittiSource:
     """A KITTI odometry root: ``sequences/<XX>/`` and ``poses/<XX>.txt``.
 

@@ -21,6 +21,7 @@ from vo.data.images import probe_image
 from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
 from vo.posefile import data_lines, parse_numbers, read_tum_trajectory
+from vo.registry import DATASETS
 from vo.trajectory import associate
 
 log = logging.getLogger(__name__)
@@ -96,6 +97,7 @@ def freiburg_camera(name: str) -> str:
     return found.group(0)
 
 
+@DATASETS.register("tum", "TUM RGB-D: <seq>/rgb.txt, rgb/, groundtruth.txt (TUM association)")
 class TumSource:
     """A folder of TUM RGB-D sequences, each ``<root>/<seq>/rgb.txt`` (+ ``groundtruth.txt``).
 

@@ -34,6 +34,7 @@ import numpy as np
 from vo.data.images import probe_image
 from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
+from vo.registry import DATASETS
 
 log = logging.getLogger(__name__)
 
@@ -121,6 +122,7 @@ class _OneSequence:
             raise _no_ground_truth(self.path)
 
 
+@DATASETS.register("video", "a video file (OpenCV VideoCapture), no ground truth: vo.eval only")
 class VideoSource(_OneSequence):
     """A video file read with OpenCV's ``VideoCapture``.
 
@@ -264,6 +266,7 @@ def _natural(name: str) -> list[object]:
     return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", name)]
 
 
+@DATASETS.register("images", "a folder of PNG/JPEG frames, no ground truth: vo.eval only")
 class ImageFolderSource(_OneSequence):
     """A folder of PNG/JPEG frames (`IMAGE_SUFFIXES`), one sequence in file-name order.
 

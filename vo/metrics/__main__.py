@@ -22,6 +22,7 @@ from vo.metrics.ate import ate
 from vo.metrics.kitti import kitti_drift
 from vo.metrics.rpe import DELTA_UNITS, PAIR_SOURCES, rpe
 from vo.posefile import read_trajectory
+from vo.registry import POSE_FORMATS
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -34,7 +35,10 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--gt", type=Path, required=True, help="ground-truth trajectory file")
     common.add_argument("--est", type=Path, required=True, help="estimated trajectory file")
     common.add_argument(
-        "--format", choices=("kitti", "tum"), default="kitti", help="file format of both files"
+        "--format",
+        choices=POSE_FORMATS.names(),
+        default="kitti",
+        help="file format of both files",
     )
     common.add_argument(
         "--max-diff",

@@ -175,6 +175,9 @@ def _check(guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor, spat
         )
 
 
+@ATTENTIONS.register(
+    "spatial_temporal", "temporal softmax of cosine similarity x channel weights (paper)"
+)
 class SpatialTemporalAttention(nn.Module):
     """The paper's attention: temporal weights over slots and channel weights within each."""
 
@@ -191,6 +194,7 @@ class SpatialTemporalAttention(nn.Module):
         )
 
 
+@ATTENTIONS.register("temporal", "temporal attention only: softmax of cosine similarity over slots")
 class TemporalAttention(nn.Module):
     """Temporal weights only (ablation "w/o spatial attention"): ``beta = 1``, ``X' = X``."""
 
@@ -203,6 +207,7 @@ class TemporalAttention(nn.Module):
         return AttentionResult(torch.einsum("bn,bnchw->bchw", alpha, slots), observation, alpha)
 
 
+@ATTENTIONS.register("average", "uniform mean of the valid memory slots, no attention")
 class AverageAttention(nn.Module):
     """Mean of the valid slots (ablation "w/o temporal attention"); the guide is unused."""
 
@@ -213,23 +218,3 @@ class AverageAttention(nn.Module):
         _check(guide, slots, mask, observation, spatial=False)
         alpha = masked_softmax(torch.zeros_like(mask, dtype=slots.dtype), mask)
         return AttentionResult(torch.einsum("bn,bnchw->bchw", alpha, slots), observation, alpha)
-
-
-@ATTENTIONS.register(
-    "spatial_temporal", "temporal softmax of cosine similarity x channel weights (paper)"
-)
-def spatial_temporal() -> SpatialTemporalAttention:
-    """Build the paper's spatial-temporal attention."""
-    return SpatialTemporalAttention()
-
-
-@ATTENTIONS.register("temporal", "temporal attention only: softmax of cosine similarity over slots")
-def temporal() -> TemporalAttention:
-    """Build temporal-only attention."""
-    return TemporalAttention()
-
-
-@ATTENTIONS.register("average", "uniform mean of the valid memory slots, no attention")
-def average() -> AverageAttention:
-    """Build the averaging ablation."""
-    return AverageAttention()

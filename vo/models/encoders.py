@@ -64,6 +64,9 @@ def scaled(channels: int, width: float) -> int:
     return max(1, round(channels * width))
 
 
+@ENCODERS.register(
+    "flownets", "FlowNetS conv1..conv6 (paper), width multiplier, optional BN, pretrained"
+)
 class FlowNetSEncoder(nn.Module):
     """FlowNetS conv1..conv6: ``(N, 6, H, W)`` -> ``(N, 1024 * width, H/64, W/64)``.
 
@@ -118,6 +121,7 @@ class FlowNetSEncoder(nn.Module):
         return x
 
 
+@ENCODERS.register("light", "a few stride-2 convs: a tiny encoder for tests and CPU smoke runs")
 class LightEncoder(nn.Module):
     """A few stride-2 3x3 convs, for tests and tiny CPU runs: ``(N, 6, H, W)`` -> ``(N, C, h, w)``.
 
@@ -159,21 +163,3 @@ def _check_pairs(pairs: Tensor) -> None:
         raise ValueError(
             f"encoder input must be (N, 6, H, W) frame pairs, got {tuple(pairs.shape)}"
         )
-
-
-@ENCODERS.register(
-    "flownets", "FlowNetS conv1..conv6 (paper), width multiplier, optional BN, pretrained"
-)
-def flownets(
-    width: float = 1.0, batch_norm: bool = True, pretrained: str | None = None
-) -> FlowNetSEncoder:
-    """Build the FlowNetS encoder (see `FlowNetSEncoder`)."""
-    return FlowNetSEncoder(width=width, batch_norm=batch_norm, pretrained=pretrained)
-
-
-@ENCODERS.register("light", "a few stride-2 convs: a tiny encoder for tests and CPU smoke runs")
-def light(
-    channels: list[int] | tuple[int, ...] = (16, 32, 64), batch_norm: bool = False
-) -> LightEncoder:
-    """Build the light encoder (see `LightEncoder`)."""
-    return LightEncoder(channels=channels, batch_norm=batch_norm)

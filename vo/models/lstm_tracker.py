@@ -53,6 +53,9 @@ def _positive_int(value: object, key: str) -> int:
     return value
 
 
+@TRACKERS.register(
+    "lstm", "DeepVO-style: flattened encoder features into a stacked LSTM + linear pose layer"
+)
 class LSTMTracker(nn.Module):
     """``O_t, H_t = LSTM(flatten(pool(X_t)), H_{t-1})`` and the relative pose from ``O_t``.
 
@@ -201,18 +204,3 @@ class LSTMTracker(nn.Module):
         inputs = self.flatten(x.flatten(0, 1)).unflatten(0, x.shape[:2])
         out, state = self._recur(inputs, state)
         return out[..., None, None], self.head(out), state
-
-
-@TRACKERS.register(
-    "lstm", "DeepVO-style: flattened encoder features into a stacked LSTM + linear pose layer"
-)
-def lstm(
-    in_channels: int,
-    feature_size: Sequence[int],
-    hidden_channels: int = DEEPVO_HIDDEN,
-    layers: int = DEEPVO_LAYERS,
-    dropout: float = 0.0,
-    head_channels: int | None = None,
-) -> LSTMTracker:
-    """Build the DeepVO-style LSTM tracker (see `LSTMTracker`)."""
-    return LSTMTracker(in_channels, feature_size, hidden_channels, layers, dropout, head_channels)

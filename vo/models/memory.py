@@ -192,19 +192,27 @@ def _non_negative(value: object, key: str, policy: str, unit: str) -> float:
     return float(value)
 
 
+@MEMORY_POLICIES.register(
+    "parallax", "store when rotation/translation since the last slot pass thresholds (paper)"
+)
 class ParallaxPolicy(MemoryPolicy):
     """Store when the motion since the last stored slot is large enough (the paper's rule).
 
     Args:
         theta_rot: rotation threshold (rad) on the angle of ``R_last^T R_now``.
         theta_trans: translation threshold (m) on ``|t_now - t_last|``.
-        mode: ``any`` (either threshold reached) or ``all`` (both).
         slots: buffer size ``N``.
+        mode: ``any`` (either threshold reached) or ``all`` (both).
         scope: ``window`` or ``causal`` (`MemoryPolicy`).
     """
 
     def __init__(
-        self, theta_rot: float, theta_trans: float, mode: str, slots: int, scope: str = "window"
+        self,
+        theta_rot: float,
+        theta_trans: float,
+        slots: int,
+        mode: str = "any",
+        scope: str = "window",
     ) -> None:
         super().__init__(_positive_int(slots, "slots", "parallax"), scope)
         self.theta_rot = _non_negative(theta_rot, "theta_rot", "parallax", "rad")
@@ -229,6 +237,7 @@ class ParallaxPolicy(MemoryPolicy):
         return rot_ok | trans_ok if self.mode == "any" else rot_ok & trans_ok
 
 
+@MEMORY_POLICIES.register("all", "store every tracker state (FIFO when full)")
 class AllPolicy(MemoryPolicy):
     """Store every step (the paper's "vanilla choice"); FIFO once ``slots`` are full."""
 
@@ -239,6 +248,7 @@ class AllPolicy(MemoryPolicy):
         return torch.ones_like(memory.since, dtype=torch.bool)
 
 
+@MEMORY_POLICIES.register("interval", "store every k-th tracker state")
 class IntervalPolicy(MemoryPolicy):
     """Store every ``every``-th step (steps 0, every, 2 every, ... of each stream).
 
@@ -256,6 +266,7 @@ class IntervalPolicy(MemoryPolicy):
         return memory.since + 1 >= self.every
 
 
+@MEMORY_POLICIES.register("none", "no memory and no refining branch (tracking-only ablation)")
 class NoMemory(MemoryPolicy):
     """No memory: the tracking-only ablation; the network then builds no refining branch."""
 
@@ -264,31 +275,3 @@ class NoMemory(MemoryPolicy):
 
     def wants(self, pose: Tensor, memory: MemoryState) -> Tensor:
         return torch.zeros_like(memory.since, dtype=torch.bool)
-
-
-@MEMORY_POLICIES.register(
-    "parallax", "store when rotation/translation since the last slot pass thresholds (paper)"
-)
-def parallax(
-    theta_rot: float, theta_trans: float, slots: int, mode: str = "any", scope: str = "window"
-) -> ParallaxPolicy:
-    """Build the paper's key-frame rule (see `ParallaxPolicy`)."""
-    return ParallaxPolicy(theta_rot, theta_trans, mode, slots, scope)
-
-
-@MEMORY_POLICIES.register("all", "store every tracker state (FIFO when full)")
-def all_states(slots: int, scope: str = "window") -> AllPolicy:
-    """Build the store-everything policy."""
-    return AllPolicy(slots, scope)
-
-
-@MEMORY_POLICIES.register("interval", "store every k-th tracker state")
-def interval(every: int, slots: int, scope: str = "window") -> IntervalPolicy:
-    """Build the fixed-interval policy."""
-    return IntervalPolicy(every, slots, scope)
-
-
-@MEMORY_POLICIES.register("none", "no memory and no refining branch (tracking-only ablation)")
-def none() -> NoMemory:
-    """Build the no-memory policy."""
-    return NoMemory()

@@ -9,6 +9,7 @@ from vo.models.pose_head import PoseHead
 from vo.registry import TRACKERS
 
 
+@TRACKERS.register("convlstm", "stateful ConvLSTM + SE(3) pose head giving relative poses (paper)")
 class ConvLSTMTracker(nn.Module):
     """``O_t, H_t = U(X_t, H_{t-1})`` and the relative pose ``P_{t-1,t}`` from ``O_t``.
 
@@ -67,14 +68,3 @@ class ConvLSTMTracker(nn.Module):
         hidden, state = self.cell.sequence(x, state)
         rel = self.head(hidden.flatten(0, 1)).unflatten(0, hidden.shape[:2])
         return hidden, rel, state
-
-
-@TRACKERS.register("convlstm", "stateful ConvLSTM + SE(3) pose head giving relative poses (paper)")
-def convlstm(
-    in_channels: int,
-    hidden_channels: int | None = None,
-    kernel_size: int = 3,
-    head_channels: int = 128,
-) -> ConvLSTMTracker:
-    """Build the ConvLSTM tracker (see `ConvLSTMTracker`)."""
-    return ConvLSTMTracker(in_channels, hidden_channels, kernel_size, head_channels)
