@@ -17,7 +17,7 @@ from vo.data.synthetic import (
     tum_camera,
 )
 from vo.posefile import read_kitti_poses, read_tum_trajectory
-from vo.timestamps import associate
+from vo.trajectory import associate
 
 
 def test_kitti_layout(kitti_set: Path) -> None:
