@@ -29,7 +29,7 @@ from omegaconf import DictConfig
 from torch.utils.data import DataLoader
 
 from vo.config import CPU_BF16_FLAGS, PRECISION_AUTO, cpu_bf16_flags, to_plain
-from vo.data.flow import FlowPairs, ensure_flow_set
+from vo.data.flow import FlowPairs, ensure_flow_set, flow_batch
 from vo.errors import ConfigError, reports_errors
 from vo.files import atomic_write, atomic_write_text
 from vo.models.flow_decoder import DIV_FLOW, FlowNetS, endpoint_error, multiscale_epe
@@ -73,6 +73,10 @@ def split_scenes(names: list[str], held_out: int) -> tuple[list[str], list[str]]
     return train, held
 
 
+def _to(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
+    return {key: value.to(device, non_blocking=True) for key, value in batch.items()}
+
+
 def _batches(loader: DataLoader) -> Iterator[dict[str, torch.Tensor]]:
     while True:
         yield from loader
@@ -86,20 +90,24 @@ def _autocast(device: torch.device, bf16: bool) -> contextlib.AbstractContextMan
 
 @torch.no_grad()
 def held_out_epe(
-    model: FlowNetS, pairs: FlowPairs, device: torch.device, bf16: bool, batch_size: int
+    model: FlowNetS,
+    pairs: FlowPairs,
+    normalisation: tuple[torch.Tensor, torch.Tensor],
+    bf16: bool,
+    batch_size: int,
 ) -> dict[str, float]:
     """Mean endpoint error (pixels) of ``model`` and of zero flow over ``pairs``."""
     model.eval()
+    device = normalisation[0].device
     loader = DataLoader(pairs, batch_size=batch_size, shuffle=False)
     total = zero = weight = 0.0
     for batch in loader:
-        batch = {k: v.to(device) for k, v in batch.items()}
+        images, flow, valid = flow_batch(_to(batch, device), *normalisation)
         with _autocast(device, bf16):
-            flows = model(batch["pair"])
-        count = float(batch["valid"].sum())
-        total += float(endpoint_error(flows, batch["flow"], batch["valid"])) * count
-        norms = torch.linalg.vector_norm(batch["flow"], dim=1) * batch["valid"][:, 0]
-        zero += float(norms.sum())
+            flows = model(images)
+        count = float(valid.sum())
+        total += float(endpoint_error(flows, flow, valid)) * count
+        zero += float((torch.linalg.vector_norm(flow, dim=1) * valid[:, 0]).sum())
         weight += count
     model.train()
     return {"epe": total / weight, "zero_flow_epe": zero / weight, "pairs": len(pairs)}
@@ -137,9 +145,12 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
     )
     names = json.loads((root / "manifest.json").read_text())["names"]
     train_names, held_names = split_scenes(names, fs["held_out"])
-    norm = {"max_gap": plain["max_gap"], "mean": plain["mean"], "std": plain["std"]}
-    train_pairs = FlowPairs(root, train_names, **norm)
-    held_pairs = FlowPairs(root, held_names, **norm)
+    train_pairs = FlowPairs(root, train_names, plain["max_gap"])
+    held_pairs = FlowPairs(root, held_names, plain["max_gap"])
+    normalisation = (
+        torch.tensor(plain["mean"], dtype=torch.float32, device=device),
+        torch.tensor(plain["std"], dtype=torch.float32, device=device),
+    )
     loader = DataLoader(
         train_pairs,
         batch_size=plain["batch_size"],
@@ -170,15 +181,15 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
     tic = time.perf_counter()
     running = []
     for step, batch in enumerate(itertools.islice(_batches(loader), plain["steps"]), start=1):
-        batch = {k: v.to(device) for k, v in batch.items()}
+        images, flow, valid = flow_batch(_to(batch, device), *normalisation)
         with _autocast(device, bf16):
-            flows = model(batch["pair"])
-        loss = multiscale_epe(flows, batch["flow"], batch["valid"])
+            flows = model(images)
+        loss = multiscale_epe(flows, flow, valid)
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
         schedule.step()
-        running.append(float(endpoint_error([flows[0].detach()], batch["flow"], batch["valid"])))
+        running.append(float(endpoint_error([flows[0].detach()], flow, valid)))
         if step % plain["log_every"] == 0 or step == plain["steps"]:
             log.info(
                 "step %d/%d: training EPE %.2f px (mean of the last %d steps), %.1f s",
@@ -189,7 +200,7 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
                 time.perf_counter() - tic,
             )
             running = []
-    scores = held_out_epe(model, held_pairs, device, bf16, plain["batch_size"])
+    scores = held_out_epe(model, held_pairs, normalisation, bf16, plain["batch_size"])
     results = {
         **scores,
         "held_out_scenes": held_names,

@@ -98,11 +98,12 @@ def test_a_few_steps_fit_a_fixed_shift() -> None:
     valid = torch.ones(4, 1, 64, 64)
     model = FlowNetS(width=0.0625)
     optimiser = torch.optim.Adam(model.parameters(), lr=3e-3)
-    before = float(endpoint_error(model(pairs), target, valid))
+    with torch.no_grad():
+        before = float(endpoint_error(model(pairs), target, valid))
     for _ in range(30):
         loss = multiscale_epe(model(pairs), target, valid)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
-    model.eval()
-    assert float(endpoint_error(model(pairs), target, valid)) < 0.3 * before
+    with torch.no_grad():
+        assert float(endpoint_error(model(pairs), target, valid)) < 0.3 * before

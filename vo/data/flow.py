@@ -18,7 +18,9 @@ never sees a held-out sequence. Layout of a flow set::
     root/<layout>_<i>/camera.npy       (3, 3) float64 intrinsics K
 
 `FlowPairs` serves every ordered pair ``(i, i + g)`` and ``(i + g, i)`` of a scene's frames
-with ``1 <= g <= max_gap``: the network sees both directions of motion.
+with ``1 <= g <= max_gap`` (the network sees both directions of motion) as frames, depth and
+relative pose; `flow_batch` computes the flow of a whole batch at once (`rigid_flow`, in
+torch), which keeps the loader's work to copying frames.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import Tensor
 from torch.utils.data import Dataset
 
 from vo.data.synthetic import KITTI_RATE, LAYOUTS, TUM_IMAGE_RATE, sequence_scene
@@ -60,48 +63,47 @@ MIN_DEPTH = 1e-3
 """Points closer to the second camera than this (metres, or behind it) have no flow."""
 
 
-def rigid_flow(
-    depth: np.ndarray, camera: np.ndarray, pose_a: np.ndarray, pose_b: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Optical flow of a static scene from view ``a`` to view ``b``.
+def rigid_flow(depth: Tensor, camera: Tensor, relative: Tensor) -> tuple[Tensor, Tensor]:
+    """Optical flow of a static scene from view ``a`` to view ``b``, batched.
 
     Pixel ``(x, y)`` of ``a`` at depth ``z`` is the point ``z K^-1 (x, y, 1)``; it moves to
-    ``pi(K T_b^-1 T_a X)`` in ``b``. A pixel at infinite depth (sky) moves with the
-    rotation only. Occlusion is not modelled: an occluded pixel gets the flow of its point.
+    ``pi(K T_ba X)`` in ``b``. A pixel at infinite depth (sky) moves with the rotation only.
+    Occlusion is not modelled: an occluded pixel gets the flow of its point.
 
     Args:
-        depth: ``(H, W)`` camera z of view ``a`` in metres (``inf`` at infinity).
-        camera: ``(3, 3)`` intrinsics ``K`` of both views (pixel centres at integers).
-        pose_a: ``(4, 4)`` camera-to-world pose of view ``a``.
-        pose_b: ``(4, 4)`` camera-to-world pose of view ``b``.
+        depth: ``(B, H, W)`` camera z of view ``a`` in metres (``inf`` at infinity).
+        camera: ``(B, 3, 3)`` intrinsics ``K`` of both views (pixel centres at integers).
+        relative: ``(B, 4, 4)`` ``T_ba = T_b^-1 T_a``, view ``a``'s camera frame to view
+            ``b``'s (``T`` camera-to-world poses), metres.
 
     Returns:
-        ``flow`` ``(H, W, 2)`` float32 pixels (x, y) and ``valid`` ``(H, W)`` bool: the
-        point is in front of camera ``b``.
+        ``flow`` ``(B, 2, H, W)`` pixels (x, y) and ``valid`` ``(B, 1, H, W)`` (1.0 where
+        the point is in front of camera ``b``, else 0.0), both float32.
     """
-    depth = np.asarray(depth)
-    if depth.ndim != 2:
-        raise ValueError(f"rigid_flow: depth must be (H, W), got {depth.shape}")
-    h, w = depth.shape
-    relative = np.linalg.inv(pose_b) @ pose_a  # view a's camera frame -> view b's
-    # float32 is ample: flows of a few hundred pixels to 1e-4 px.
-    rot, trans = relative[:3, :3].astype(np.float32), relative[:3, 3].astype(np.float32)
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-    rays = np.stack([xx, yy, np.ones_like(xx)], axis=-1) @ np.linalg.inv(camera).T.astype(
-        np.float32
+    if depth.dim() != 3 or camera.shape[1:] != (3, 3) or relative.shape[1:] != (4, 4):
+        raise ValueError(
+            f"rigid_flow: expected depth (B, H, W), camera (B, 3, 3), relative (B, 4, 4); got "
+            f"{tuple(depth.shape)}, {tuple(camera.shape)}, {tuple(relative.shape)}"
+        )
+    b, h, w = depth.shape
+    depth, camera, relative = depth.float(), camera.float(), relative.float()
+    ys, xs = torch.meshgrid(
+        torch.arange(h, dtype=torch.float32, device=depth.device),
+        torch.arange(w, dtype=torch.float32, device=depth.device),
+        indexing="ij",
     )
-    finite = np.isfinite(depth)
-    # A point at infinity keeps its direction: only the rotation moves it, so it is moved
-    # as a point at depth 1 without the translation.
-    moved = rays * np.where(finite, depth, np.float32(1.0))[..., None] @ rot.T
-    moved += finite[..., None] * trans
-    z = moved[..., 2]
+    pixels = torch.stack([xs, ys, torch.ones_like(xs)]).reshape(1, 3, h * w)
+    rays = torch.linalg.inv(camera) @ pixels  # (B, 3, HW)
+    finite = torch.isfinite(depth).reshape(b, 1, h * w)
+    # A point at infinity keeps its direction: it moves as a point at depth 1 without the
+    # translation.
+    scale = torch.where(finite, depth.reshape(b, 1, h * w), torch.ones_like(rays[:, :1]))
+    moved = relative[:, :3, :3] @ (rays * scale) + finite * relative[:, :3, 3:]
+    z = moved[:, 2:]
     valid = z > MIN_DEPTH
-    focal = np.array([camera[0, 0], camera[1, 1]], dtype=np.float32)
-    centre = np.array(camera[:2, 2], dtype=np.float32)
-    target = moved[..., :2] / np.where(valid, z, np.float32(1.0))[..., None] * focal + centre
-    flow = (target - np.stack([xx, yy], axis=-1)) * valid[..., None]
-    return flow, valid
+    projected = camera @ (moved / torch.where(valid, z, torch.ones_like(z)))
+    flow = (projected[:, :2] - pixels[:, :2]) * valid
+    return flow.reshape(b, 2, h, w), valid.float().reshape(b, 1, h, w)
 
 
 def flow_set_manifest(
@@ -253,30 +255,23 @@ class _Scene:
 
 
 class FlowPairs(Dataset):
-    """The frame pairs of a flow set with their exact flow.
+    """The frame pairs of a flow set, with what their exact flow is computed from.
 
-    Item ``k`` is one ordered pair ``(a, b)`` of frames of one scene, ``|a - b| <= max_gap``:
+    Item ``k`` is one ordered pair ``(a, b)`` of frames of one scene, ``|a - b| <= max_gap``,
+    as a dict of tensors; `flow_batch` turns a batch of them into network input and target:
 
-    - ``pair``: ``(6, H, W)`` float32, frames ``a`` and ``b`` stacked on channels, each
-      normalised as the pose training normalises frames, ``(x / 255 - mean) / std``;
-    - ``flow``: ``(2, H, W)`` float32 flow from ``a`` to ``b`` in pixels (x, y);
-    - ``valid``: ``(1, H, W)`` float32, 1 where the flow is defined.
+    - ``images``: ``(6, H, W)`` uint8, RGB frames ``a`` and ``b`` stacked on channels;
+    - ``depth``: ``(H, W)`` float32 depth of frame ``a`` in metres (``inf``: sky);
+    - ``relative``: ``(4, 4)`` float64 ``T_b^-1 T_a``;
+    - ``camera``: ``(3, 3)`` float64 intrinsics.
 
     Args:
         root: a flow set (`ensure_flow_set`).
         names: the scenes to serve (a subset of the manifest's, e.g. a held-out scene).
         max_gap: largest frame gap of a pair.
-        mean, std: per-channel RGB normalisation (the data config's ``mean`` / ``std``).
     """
 
-    def __init__(
-        self,
-        root: str | Path,
-        names: list[str],
-        max_gap: int,
-        mean: tuple[float, float, float] | list[float],
-        std: tuple[float, float, float] | list[float],
-    ) -> None:
+    def __init__(self, root: str | Path, names: list[str], max_gap: int) -> None:
         root = Path(root)
         present = json.loads((root / MANIFEST).read_text())["names"]
         unknown = [name for name in names if name not in present]
@@ -303,25 +298,37 @@ class FlowPairs(Dataset):
             for first in range(len(scene.poses) - gap)
             for a, b in ((first, first + gap), (first + gap, first))
         ]
-        self.mean = np.asarray(mean, dtype=np.float32).reshape(3, 1, 1)
-        self.std = np.asarray(std, dtype=np.float32).reshape(3, 1, 1)
 
     def __len__(self) -> int:
         return len(self.pairs)
 
-    def _frame(self, scene: _Scene, index: int) -> np.ndarray:
-        image = np.asarray(scene.images[index], dtype=np.float32).transpose(2, 0, 1)
-        return (image / 255.0 - self.mean) / self.std
-
-    def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
+    def __getitem__(self, k: int) -> dict[str, Tensor]:
         s, a, b = self.pairs[k]
         scene = self.scenes[s]
-        flow, valid = rigid_flow(
-            np.asarray(scene.depth[a]), scene.camera, scene.poses[a], scene.poses[b]
-        )
-        pair = np.concatenate([self._frame(scene, a), self._frame(scene, b)])
+        images = np.concatenate([scene.images[a], scene.images[b]], axis=-1).transpose(2, 0, 1)
         return {
-            "pair": torch.from_numpy(pair),
-            "flow": torch.from_numpy(flow.transpose(2, 0, 1).copy()),
-            "valid": torch.from_numpy(valid[None].astype(np.float32)),
+            "images": torch.from_numpy(np.ascontiguousarray(images)),
+            "depth": torch.from_numpy(np.array(scene.depth[a])),
+            "relative": torch.from_numpy(np.linalg.inv(scene.poses[b]) @ scene.poses[a]),
+            "camera": torch.from_numpy(scene.camera),
         }
+
+
+def flow_batch(
+    batch: dict[str, Tensor], mean: Tensor, std: Tensor
+) -> tuple[Tensor, Tensor, Tensor]:
+    """Network input and flow target of a batch of `FlowPairs` items (on their device).
+
+    Args:
+        batch: collated items.
+        mean, std: ``(3,)`` per-channel RGB normalisation, ``(x / 255 - mean) / std``: the
+            pose training's ``data.mean`` / ``data.std``.
+
+    Returns:
+        ``pairs`` ``(B, 6, H, W)`` float32 normalised frames, ``flow`` ``(B, 2, H, W)`` and
+        ``valid`` ``(B, 1, H, W)`` (`rigid_flow`).
+    """
+    mean6, std6 = mean.repeat(2).view(1, 6, 1, 1), std.repeat(2).view(1, 6, 1, 1)
+    pairs = (batch["images"].float() / 255.0 - mean6) / std6
+    flow, valid = rigid_flow(batch["depth"], batch["camera"], batch["relative"])
+    return pairs, flow, valid
