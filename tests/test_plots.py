@@ -6,9 +6,23 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
+from vo.data.kitti import KittiSource
+from vo.data.tum import TumSource
+from vo.data.video import ImageFolderSource, VideoSource
+from vo.errors import DataError
 from vo.metrics.baseline import constant_velocity_trajectory
 from vo.metrics.kitti import kitti_drift
-from vo.plots import KMH_PER_MS, plot_drift, plot_trajectory, save_figure
+from vo.plots import (
+    KMH_PER_MS,
+    PLANES,
+    drift_plot_status,
+    plot_drift,
+    plot_trajectory,
+    read_plane,
+    save_drift_plots,
+    save_figure,
+    write_plane,
+)
 
 
 @pytest.fixture(scope="module")
@@ -77,3 +91,34 @@ def test_without_ground_truth_the_start_is_the_estimates() -> None:
     assert labels == ["estimate", "start"]
     start = axes.get_lines()[1]
     assert (start.get_xdata()[0], start.get_ydata()[0]) == (2.0, 0.0)
+
+
+def test_the_plane_is_the_sources_and_is_recorded_beside_the_trajectories(tmp_path) -> None:
+    # Camera frames (KITTI, a user's own footage) have y down: the ground is x-z; TUM's
+    # motion-capture frame has z up: x-y.
+    sources = (KittiSource, TumSource, VideoSource, ImageFolderSource)
+    assert [s.plot_plane for s in sources] == ["xz", "xy", "xz", "xz"]
+    assert set(PLANES) == {"xy", "xz", "yz"}
+    with pytest.raises(DataError, match=r"plot_plane.txt: missing: .* pass the plane"):
+        read_plane(tmp_path)
+    write_plane(tmp_path, "xy")
+    assert read_plane(tmp_path) == "xy"
+    (tmp_path / "plot_plane.txt").write_text("up\n")
+    with pytest.raises(DataError, match=r"holds 'up'; expected one of xy, xz, yz"):
+        read_plane(tmp_path)
+    with pytest.raises(ValueError, match="unknown plane 'zz'"):
+        write_plane(tmp_path, "zz")
+
+
+def test_drift_plots_are_written_where_a_bin_has_three_segments(drive, tmp_path) -> None:
+    gt, est = drive
+    status = save_drift_plots(tmp_path, "00", kitti_drift(gt, est))
+    assert status == {
+        "length": "written: plots/00_drift_length.png",
+        "speed": "written: plots/00_drift_speed.png",
+    }
+    assert imread(tmp_path / "plots" / "00_drift_length.png").shape[0] > 100
+    short = kitti_drift(gt[:40], est[:40])  # 52 m: no 100 m segment
+    assert drift_plot_status(short, "length") == (
+        "skipped: no segment of 100 m or more (the path is shorter)"
+    )

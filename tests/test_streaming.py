@@ -8,7 +8,7 @@ import torch
 
 from tests.models.compose import compose_model
 from vo.data.windows import evaluation_starts
-from vo.eval import windowed_trajectory
+from vo.inference import windowed_trajectory
 from vo.models.memory import ParallaxPolicy
 from vo.models.network import BeyondTrackingNet, NetworkState, build_network
 from vo.streaming import StreamingVO, carry_over

@@ -50,7 +50,6 @@ named on stderr, never silently dropped.
 from __future__ import annotations
 
 import argparse
-import csv
 import io
 import json
 import math
@@ -69,8 +68,10 @@ from scipy import stats as scipy_stats
 
 from vo.errors import ConfigError, DataError, VOError
 from vo.files import atomic_write_text
-from vo.plots import new_figure, plot_trajectory, save_figure
+from vo.plots import PLANES, new_figure, plot_trajectory, read_plane, save_figure
 from vo.posefile import read_kitti_poses
+from vo.report import csv_table, markdown_table, number
+from vo.scoring import POOLED, sequence_mean
 
 METRICS = {"t_rel": "t_rel (%)", "r_rel": "r_rel (deg/100 m)", "ate": "ATE (m)"}
 """Metrics of the tables: key in ``results.json`` -> title."""
@@ -251,7 +252,7 @@ def _mean(values: list[float | None]) -> float | None:
 
 
 def _sequences(runs: list[Run]) -> list[str]:
-    return sorted({s for r in runs for s in r.results if s != "all"}, key=_natural_key)
+    return sorted({s for r in runs for s in r.results if s != POOLED}, key=_natural_key)
 
 
 def table_rows(runs: list[Run], metric: str) -> list[tuple[str, list[float | None]]]:
@@ -260,8 +261,12 @@ def table_rows(runs: list[Run], metric: str) -> list[tuple[str, list[float | Non
     The mean is over the sequences that have the metric (t_rel needs 100 m of path).
     """
     rows = [(seq, [r.results.get(seq, {}).get(metric) for r in runs]) for seq in _sequences(runs)]
-    rows.append(("mean", [_mean([row[1][i] for row in rows]) for i in range(len(runs))]))
-    rows.append(("all (pooled)", [r.results.get("all", {}).get(metric) for r in runs]))
+    means = [
+        sequence_mean({seq: {metric: values[i]} for seq, values in rows}, metric, skip_missing=True)
+        for i in range(len(runs))
+    ]
+    rows.append(("mean", means))
+    rows.append((SUMMARY_ROW, [r.results.get(POOLED, {}).get(metric) for r in runs]))
     return rows
 
 
@@ -290,8 +295,9 @@ def baseline_column(runs: list[Run], metric: str) -> list[float | None] | None:
     columns = []
     for run in runs:
         column = [run.results.get(seq, {}).get(f"baseline_{metric}") for seq in _sequences(runs)]
-        column.append(_mean(column))
-        column.append(run.results.get("all", {}).get(f"baseline_{metric}"))
+        per_seq = {seq: {metric: v} for seq, v in zip(_sequences(runs), column, strict=True)}
+        column.append(sequence_mean(per_seq, metric, skip_missing=True))
+        column.append(run.results.get(POOLED, {}).get(f"baseline_{metric}"))
         columns.append(column)
     return columns[0] if all(map(_same_column, columns, [columns[0]] * len(columns))) else None
 
@@ -301,12 +307,6 @@ def _same_column(a: list[float | None], b: list[float | None]) -> bool:
         x is y or (x is not None and y is not None and math.isclose(x, y, rel_tol=1e-12))
         for x, y in zip(a, b, strict=True)
     )
-
-
-def _fmt(value: float | None, spread: float | None = None) -> str:
-    if value is None or not math.isfinite(value):
-        return "-"
-    return f"{value:.3f}" if spread is None else f"{value:.3f} ± {spread:.3f}"
 
 
 def _header(run: Run) -> str:
@@ -637,12 +637,11 @@ def markdown_intervals(runs: list[Run], stats: SeedStats) -> str:
         f"each run's pooled value ({SUMMARY_ROW}). Every metric is an error: lower is "
         "better.\n\n"
     )
-    out.write("| column | runs | " + " | ".join(metrics.values()) + " |\n")
-    out.write("|---|---|" + "---|" * len(metrics) + "\n")
+    rows = []
     for run in runs:
         size = len(_group(run))
-        cells = [_cell(group_interval(run, m), size) for m in metrics]
-        out.write(f"| {run.label} | {size} | " + " | ".join(cells) + " |\n")
+        rows.append([run.label, str(size), *(_cell(group_interval(run, m), size) for m in metrics)])
+    out.write(markdown_table(["column", "runs", *metrics.values()], rows))
     out.write(
         f"\n### Paired differences to {stats.reference_name}\n\n"
         f"Per {over}: the column's value minus its reference's on the same {over}; mean and "
@@ -668,15 +667,13 @@ def markdown(runs: list[Run], stats: SeedStats | None = None) -> str:
         baseline = baseline_column(runs, metric)
         spreads = [table_spread(r, metric) for r in runs]
         labels = [_header(r) for r in runs] + ([BASELINE] if baseline else [])
-        out.write(f"## {title}\n\n| sequence | " + " | ".join(labels) + " |\n")
-        out.write("|---|" + "---|" * len(labels) + "\n")
+        rows = []
         for i, (seq, values) in enumerate(table_rows(runs, metric)):
             cells = [
-                _fmt(v, s.get(seq) if s else None) for v, s in zip(values, spreads, strict=True)
+                number(v, s.get(seq) if s else None) for v, s in zip(values, spreads, strict=True)
             ]
-            cells += [_fmt(baseline[i])] if baseline else []
-            out.write(f"| {seq} | " + " | ".join(cells) + " |\n")
-        out.write("\n")
+            rows.append([seq, *cells, *([number(baseline[i])] if baseline else [])])
+        out.write(f"## {title}\n\n" + markdown_table(["sequence", *labels], rows) + "\n")
     if stats is not None:
         out.write(markdown_intervals(runs, stats))
     return out.getvalue()
@@ -698,8 +695,6 @@ def csv_text(runs: list[Run], stats: SeedStats | None = None) -> str:
     (the mean paired difference) and its ``n``, ``ci95 low``, ``ci95 high`` follow, for
     every row. Values are written in full precision; empty where a metric is undefined.
     """
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
     metrics = metrics_of(runs)
     baselines = {m: baseline_column(runs, m) for m in metrics}
     with_baseline = any(b is not None for b in baselines.values())
@@ -714,7 +709,7 @@ def csv_text(runs: list[Run], stats: SeedStats | None = None) -> str:
         for _, comparison in comparisons:
             name = f"{comparison.run.label} - {comparison.reference.label}"
             header += [name, f"{name} n", f"{name} ci95 low", f"{name} ci95 high"]
-    writer.writerow(header)
+    rows: list[list[object]] = []
     for metric in metrics:
         baseline = baselines[metric]
         spreads = [table_spread(r, metric) for r in runs]
@@ -730,8 +725,8 @@ def csv_text(runs: list[Run], stats: SeedStats | None = None) -> str:
                 for _, comparison in comparisons:
                     diff = comparison.difference(metric, seq)
                     cells += [None if diff is None else diff.mean, *_interval_cells(diff)]
-            writer.writerow([metric, seq, *("" if v is None else v for v in cells)])
-    return out.getvalue()
+            rows.append([metric, seq, *cells])
+    return csv_table(header, rows)
 
 
 def by_seq_len(runs: list[Run]) -> bool:
@@ -849,9 +844,9 @@ def plot_name(runs: list[Run]) -> str:
 
 
 def top_view_plane(run: Run) -> str:
-    """``"xz"`` (KITTI-like street data: camera y points down) or ``"xy"`` (TUM rooms: z up)."""
-    data = run.config.get("data", {})
-    return "xy" if data.get("layout", data.get("name")) == "tum" else "xz"
+    """The plane of the run's top views: its data source's ``plot_plane``, which
+    ``vo.train`` records beside the trajectories (`vo.plots.read_plane`)."""
+    return read_plane(run.path / "trajectories")
 
 
 def run_trajectories(run: Run) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -871,16 +866,26 @@ def run_trajectories(run: Run) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def trajectory_figures(runs: list[Run]) -> dict[str, Figure]:
-    """One top view per validation sequence: every run's estimate over the ground truth."""
+def trajectory_figures(runs: list[Run], plane: str | None = None) -> dict[str, Figure]:
+    """One top view per validation sequence: every run's estimate over the ground truth.
+
+    Args:
+        runs: the columns; the first one's recorded plane (`top_view_plane`) is used.
+        plane: the plane (`vo.plots.PLANES`) instead, e.g. for runs older than the record.
+    """
+    if plane is not None and plane not in PLANES:
+        raise ConfigError(f"plane={plane!r}: expected one of {', '.join(PLANES)}")
     loaded = [run_trajectories(r) for r in runs]
     figures: dict[str, Figure] = {}
+    if not any(loaded):
+        return figures  # nothing to draw: no plane needed
+    plane = plane or top_view_plane(next(r for r, t in zip(runs, loaded, strict=True) if t))
     for seq in sorted({s for t in loaded for s in t}, key=_natural_key):
         estimates: Mapping[str, np.ndarray] = {
             r.label: t[seq][1] for r, t in zip(runs, loaded, strict=True) if seq in t
         }
         gt = next(t[seq][0] for t in loaded if seq in t)
-        figures[seq] = plot_trajectory(gt, estimates, plane=top_view_plane(runs[0]), title=seq)
+        figures[seq] = plot_trajectory(gt, estimates, plane=plane, title=seq)
     return figures
 
 

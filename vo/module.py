@@ -32,12 +32,11 @@ from torchmetrics import MeanMetric
 from vo.callbacks import log_figure
 from vo.errors import ConfigError, VOError
 from vo.geometry import targets_from_poses, vec_to_pose
-from vo.metrics import ate, kitti_drift, rpe
-from vo.metrics.baseline import constant_velocity_trajectory
-from vo.metrics.torchmetrics import AteMetric, KittiDriftMetric
+from vo.metrics.torchmetrics import ScoreMetric
 from vo.models.network import BeyondTrackingNet, NetworkOutput, build_network
 from vo.plots import plot_trajectory
 from vo.registry import LOSSES
+from vo.scoring import POOLED, baseline_trajectory, score_sequence, summary_row
 from vo.trajectory import chain_windows
 
 _MEAN_NAMES = (
@@ -129,15 +128,10 @@ class VOModule(L.LightningModule):
         self.net: BeyondTrackingNet = build_network(cfg["model"])
         self.criterion = LOSSES.build(cfg["loss"])
         self.ate_align: str = cfg.get("val", {}).get("ate_align", "se3")
-        self.val_drift = KittiDriftMetric()
-        self.val_ate = AteMetric(align=self.ate_align)
-        self.base_drift = KittiDriftMetric()
-        self.base_ate = AteMetric(align=self.ate_align)
         self.rpe_seconds: float = cfg.get("val", {}).get("rpe_seconds", 1.0)
-        # Pooled RPE RMSE = sqrt(mean squared pair error over every pair of every process).
-        self.rpe_squares = nn.ModuleDict(
-            {name: MeanMetric().set_dtype(torch.float64) for name in ("val", "val/baseline")}
-        )
+        # The model's and the baseline's scores pooled over every sequence of every process
+        # (vo.scoring.pool, reduced by torchmetrics).
+        self.val_scores = nn.ModuleDict({name: ScoreMetric() for name in ("val", "baseline")})
         # Means over every validation window / step of every process, reduced at epoch end
         # (torchmetrics states), so ranks may see different numbers of batches.
         self.val_means = nn.ModuleDict(
@@ -220,9 +214,12 @@ class VOModule(L.LightningModule):
     def _score_sequences(
         self,
     ) -> tuple[dict[str, dict[str, float]], dict[str, tuple[np.ndarray, np.ndarray]]]:
-        """Chain this process's windows per sequence, score them and update the metrics."""
+        """Chain this process's windows per sequence, score them (`vo.scoring`) and update
+        the pooled scores."""
         datamodule = self.trainer.datamodule
         motion = datamodule.mean_relative_motion()
+        # A sequence's position in the validation list orders the pooled drift (devkit).
+        position = {name: i for i, name in enumerate(datamodule.sequence_names("val"))}
         results: dict[str, dict[str, float]] = {}
         trajectories: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for seq, windows in sorted(self._windows.items()):
@@ -234,58 +231,31 @@ class VOModule(L.LightningModule):
                     f"validation sequence {seq}: chained {len(est)} poses but the ground truth "
                     f"has {len(gt)}; the evaluation windows must cover every frame once"
                 )
-            base = constant_velocity_trajectory(motion, len(gt))
-            model_speed, base_speed = (
-                self._rpe_per_second(seq, truth.stamps, gt, est),
-                self._rpe_per_second(seq, truth.stamps, gt, base),
-            )
-            self.rpe_squares["val"].update(torch.from_numpy(model_speed**2))
-            self.rpe_squares["val/baseline"].update(torch.from_numpy(base_speed**2))
-            self.val_drift.update(gt, est)
-            self.val_ate.update(gt, est)
-            self.base_drift.update(gt, base)
-            self.base_ate.update(gt, base)
-            model_drift, base_drift = kitti_drift(gt, est), kitti_drift(gt, base)
-            results[seq] = {
-                "t_rel": model_drift.t_rel,
-                "r_rel": model_drift.r_rel,
-                "ate": ate(gt, est, align=self.ate_align).rmse,
-                "baseline_t_rel": base_drift.t_rel,
-                "baseline_r_rel": base_drift.r_rel,
-                "baseline_ate": ate(gt, base, align=self.ate_align).rmse,
-                "rpe_trans": float(np.sqrt(np.mean(model_speed**2))),
-                "baseline_rpe_trans": float(np.sqrt(np.mean(base_speed**2))),
-                "frames": float(len(gt)),
+            base = baseline_trajectory(motion, len(gt))
+            scores = {
+                name: score_sequence(
+                    gt,
+                    poses,
+                    self.ate_align,
+                    truth.stamps,
+                    self.rpe_seconds,
+                    f"validation sequence {seq}",
+                )
+                for name, poses in (("val", est), ("baseline", base))
             }
+            for name, score in scores.items():
+                self.val_scores[name].update(score, position[seq])
+            row = summary_row(scores["val"], scores["baseline"])
+            results[seq] = {**row, "frames": float(len(gt))}
             trajectories[seq] = (gt, est)
         return results, trajectories
-
-    def _rpe_per_second(
-        self, seq: str, stamps: np.ndarray | None, gt: np.ndarray, est: np.ndarray
-    ) -> np.ndarray:
-        """Translational RPE of each pair ``val.rpe_seconds`` apart, per second of the pair.
-
-        Args:
-            seq: validation sequence name, for the error message.
-            stamps: ``(N,)`` its frame times (s), which give the frame rate.
-            gt: ``(N, 4, 4)`` ground truth; est: ``(N, 4, 4)`` the estimate of the same frames.
-
-        Returns:
-            ``(P,)`` position errors over the pairs' duration (m/s); the pair distance in
-            frames is ``rpe_seconds`` over the median frame interval, at least one frame.
-        """
-        if stamps is None or len(stamps) < 2:
-            raise VOError(f"validation sequence {seq}: no timestamps, so no RPE per second")
-        frame_seconds = float(np.median(np.diff(stamps)))
-        delta = max(1, round(self.rpe_seconds / frame_seconds))
-        return rpe(gt, est, delta).trans_errors / (delta * frame_seconds)
 
     def on_validation_epoch_end(self) -> None:
         if self.trainer.sanity_checking:
             # The sanity check sees a few batches, not whole sequences: nothing to score.
             self._windows.clear()
-            for mean in (*self.val_means.values(), *self.rpe_squares.values()):
-                mean.reset()
+            for metric in (*self.val_means.values(), *self.val_scores.values()):
+                metric.reset()
             return
         results, trajectories = self._score_sequences()
         self._windows.clear()
@@ -296,21 +266,11 @@ class VOModule(L.LightningModule):
             results = {k: v for part, _ in gathered for k, v in part.items()}
             trajectories = {k: v for _, part in gathered for k, v in part.items()}
         # compute() concatenates the per-segment / per-frame errors of every process.
-        logged: dict[str, float] = {}
-        for prefix, drift, ate_metric in (
-            ("val", self.val_drift, self.val_ate),
-            ("val/baseline", self.base_drift, self.base_ate),
-        ):
-            d, a = drift.compute(), ate_metric.compute()
-            logged[f"{prefix}/t_rel"] = float(d["t_rel"])
-            logged[f"{prefix}/r_rel"] = float(d["r_rel"])
-            logged[f"{prefix}/ate"] = float(a["rmse"])
-            squares = self.rpe_squares[prefix]
-            logged[f"{prefix}/rpe_trans"] = math.sqrt(float(squares.compute()))
-            squares.reset()
-            drift.reset()
-            ate_metric.reset()
-        pooled = dict(logged)
+        model, base = (self.val_scores[name].pooled() for name in ("val", "baseline"))
+        for metric in self.val_scores.values():
+            metric.reset()
+        pooled = summary_row(model, base)
+        logged = {f"val/{k.replace('baseline_', 'baseline/')}": v for k, v in pooled.items()}
         for name, mean in self.val_means.items():
             if mean.update_called:
                 logged[f"val/{name}"] = float(mean.compute())
@@ -328,7 +288,7 @@ class VOModule(L.LightningModule):
                     reduce_fx="max",
                 )
         results = dict(sorted(results.items()))
-        results["all"] = {k.removeprefix("val/").replace("/", "_"): v for k, v in pooled.items()}
+        results[POOLED] = pooled
         self.val_results = results
         self.val_results_step = self.global_step
         self.val_trajectories = dict(sorted(trajectories.items()))
@@ -339,9 +299,9 @@ class VOModule(L.LightningModule):
         """A top view of each validation sequence (model, baseline, ground truth)."""
         datamodule = self.trainer.datamodule
         motion = datamodule.mean_relative_motion()
-        plane = "xz" if datamodule.trajectory_format == "kitti" else "xy"
+        plane = datamodule.source.plot_plane
         for seq, (gt, est) in self.val_trajectories.items():
-            base = constant_velocity_trajectory(motion, len(gt))
+            base = baseline_trajectory(motion, len(gt))
             figure = plot_trajectory(
                 gt, {"model": est, "constant velocity": base}, plane=plane, title=seq
             )

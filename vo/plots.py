@@ -15,13 +15,18 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from vo.files import atomic_write_bytes
+from vo.errors import DataError
+from vo.files import atomic_write_bytes, atomic_write_text
 from vo.metrics.kitti import KittiDrift
 from vo.metrics.validation import as_positions
 
 PLANES: dict[str, tuple[int, int]] = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
 """Top-view planes as (horizontal, vertical) axis indices. KITTI's cameras look along +z
 with y down, so its ground plane is ``xz``; TUM's motion-capture frame has z up: ``xy``."""
+
+PLANE_FILE = "plot_plane.txt"
+"""Beside a run's trajectory files (``vo.train``'s ``trajectories/``): the plane of their
+top views, the data source's ``plot_plane``, so `vo.collect` draws them without the data."""
 
 KMH_PER_MS = 3.6
 """The devkit plots speed in km/h."""
@@ -130,6 +135,39 @@ def plot_drift(drifts: KittiDrift | Mapping[str, KittiDrift], against: str = "le
     return figure
 
 
+def drift_plot_status(drift: KittiDrift, against: str) -> str | None:
+    """``None`` when `plot_drift` against ``against`` has a point, else why it has none."""
+    bins = drift.by_length if against == "length" else drift.by_speed
+    if drift.segments == 0:
+        return "skipped: no segment of 100 m or more (the path is shorter)"
+    if not np.isfinite(bins.t_rel).any():
+        return (
+            f"skipped: {drift.segments} segments, no {against} bin with the devkit's minimum of 3"
+        )
+    return None
+
+
+def save_drift_plots(folder: Path, stem: str, drift: KittiDrift) -> dict[str, str]:
+    """Write ``plots/<stem>_drift_length.png`` and ``_speed.png`` under ``folder`` where
+    they have a point.
+
+    Returns:
+        Per x axis (``length``, ``speed``): ``"written: plots/..."`` or why it was skipped
+        (`drift_plot_status`), as ``vo.eval``'s ``metrics.json`` records it.
+    """
+    status = {}
+    for against in ("length", "speed"):
+        reason = drift_plot_status(drift, against)
+        if reason is None:
+            path = save_figure(
+                plot_drift(drift, against), folder / f"plots/{stem}_drift_{against}.png"
+            )
+            status[against] = f"written: {path.relative_to(folder)}"
+        else:
+            status[against] = reason
+    return status
+
+
 def save_figure(figure: Figure, path: str | Path, overwrite: bool = False, dpi: int = 150) -> Path:
     """Write ``figure`` as a PNG through a temporary file and an atomic rename.
 
@@ -147,3 +185,33 @@ def save_figure(figure: Figure, path: str | Path, overwrite: bool = False, dpi: 
         raise ValueError(f"{path}: figures are saved as PNG; expected a .png file name")
     atomic_write_bytes(path, png_bytes(figure, dpi), overwrite=overwrite)
     return path
+
+
+def write_plane(folder: Path, plane: str) -> Path:
+    """Record ``plane`` (`PLANES`) as ``folder/plot_plane.txt`` (replacing an earlier one)."""
+    if plane not in PLANES:
+        raise ValueError(f"unknown plane {plane!r}; expected one of {', '.join(PLANES)}")
+    path = Path(folder) / PLANE_FILE
+    atomic_write_text(path, plane + "\n", overwrite=True)
+    return path
+
+
+def read_plane(folder: Path) -> str:
+    """The plane `write_plane` recorded in ``folder``.
+
+    Raises:
+        DataError: the file is missing (a run from before it was written: pass the plane)
+            or does not hold one of `PLANES`.
+    """
+    path = Path(folder) / PLANE_FILE
+    try:
+        plane = path.read_text().strip()
+    except FileNotFoundError:
+        raise DataError(
+            path,
+            "missing: vo.train writes the top view's plane beside the trajectories; for an "
+            f"older run pass the plane ({', '.join(PLANES)}) explicitly",
+        ) from None
+    if plane not in PLANES:
+        raise DataError(path, f"holds {plane!r}; expected one of {', '.join(PLANES)}")
+    return plane

@@ -38,8 +38,9 @@ from vo.data.sampling import LoaderPositionCallback
 from vo.errors import ConfigError, reports_errors
 from vo.files import FULL_DISK, OutputError, atomic_write_text
 from vo.module import VOModule
+from vo.plots import write_plane
 from vo.posefile import write_kitti_poses
-from vo.results import summary_table
+from vo.report import summary_table
 from vo.runfolder import RunFolder
 
 log = logging.getLogger(__name__)
@@ -202,6 +203,8 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
             for seq, (gt, est) in module.val_trajectories.items():
                 write_kitti_poses(run_dir / "trajectories" / f"{seq}_gt.txt", gt, overwrite=True)
                 write_kitti_poses(run_dir / "trajectories" / f"{seq}_est.txt", est, overwrite=True)
+            # The top views' plane is the data source's; vo.collect reads it from here.
+            write_plane(run_dir / "trajectories", datamodule.source.plot_plane)
             print(summary_table(results))
     if trainer.is_global_zero:
         print(f"Outputs: {run_dir} (checkpoints in {run_dir / 'checkpoints'})")

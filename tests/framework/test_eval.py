@@ -27,16 +27,10 @@ from scipy.spatial.transform import Rotation
 from tests.commands import run_module, run_train, train_env
 from tests.framework.untrained import save_untrained
 from vo.errors import ConfigError
-from vo.eval import (
-    data_overrides,
-    eval_data_config,
-    resolve_device,
-    results_table,
-    tum_display_name,
-)
+from vo.eval import data_overrides, eval_data_config
+from vo.inference import resolve_device
 from vo.metrics import kitti_drift
 from vo.posefile import read_kitti_poses, read_trajectory
-from vo.results import sequence_mean, summary_table
 
 
 def _evo():  # type: ignore[no-untyped-def]
@@ -382,43 +376,6 @@ def test_eval_prints_pooled_and_mean_results_and_the_constant_velocity_baseline(
     )
 
 
-def test_summary_table_rows_and_missing_values() -> None:
-    results = {
-        "07": {
-            "t_rel": 3.0,
-            "r_rel": 1.0,
-            "ate": 2.0,
-            "baseline_t_rel": 30.0,
-            "baseline_r_rel": 9.0,
-            "baseline_ate": 20.0,
-        },
-        "01": {
-            "t_rel": 5.0,
-            "r_rel": float("nan"),
-            "ate": 4.0,
-            "baseline_t_rel": 50.0,
-            "baseline_r_rel": None,
-            "baseline_ate": 40.0,
-        },
-        "all": {
-            "t_rel": 4.5,
-            "r_rel": 1.0,
-            "ate": 3.5,
-            "baseline_t_rel": 45.0,
-            "baseline_r_rel": 9.0,
-            "baseline_ate": 35.0,
-        },
-    }
-    table = summary_table(results).splitlines()
-    assert table[2] == "| 07 | 3.00 | 30.00 | 1.00 | 9.00 | 2.000 | 20.000 |"
-    assert table[3] == "| 01 | 5.00 | 50.00 | – | – | 4.000 | 40.000 |"
-    assert table[4] == "| all (pooled) | 4.50 | 45.00 | 1.00 | 9.00 | 3.500 | 35.000 |"
-    # The mean is the mean of the sequences' values; "–" where a sequence has none.
-    assert table[5] == "| mean of 2 sequences | 4.00 | 40.00 | – | – | 3.000 | 30.000 |"
-    assert table[6].startswith("pooled: every 100-800 m segment")
-    assert sequence_mean(results, "t_rel") == 4.0 and sequence_mean(results, "r_rel") is None
-
-
 # --- pieces -----------------------------------------------------------------------------
 
 TRAINED_DATA = {
@@ -482,22 +439,6 @@ def test_data_overrides_are_the_top_level_data_keys_on_the_command_line() -> Non
         "seed=3",
     ]
     assert data_overrides(overrides) == {"seq_len", "cache", "height"}
-
-
-def test_table_1_shows_sequences_without_drift_as_missing() -> None:
-    per_seq = {"07": {"t_rel": 3.0, "r_rel": 1.5}, "01": {"t_rel": None, "r_rel": None}}
-    table = results_table(per_seq, "kitti", "Ours")
-    assert "| Ours | 3.00 | 1.50 | – | – | – | – |" in table
-    assert "no 100 m segment" in table
-    full = results_table({"07": {"t_rel": 3.0, "r_rel": 1.5}}, "kitti", "Ours")
-    assert "| Ours | 3.00 | 1.50 | 3.00 | 1.50 |" in full and "no 100 m" not in full
-
-
-def test_table_3_uses_the_papers_sequence_names() -> None:
-    table = results_table({TUM_SEQ: {"ate_rmse": 0.1234, "frames": 16}}, "tum", "Ours")
-    assert "| fr3/long_office_household | 16 | 0.123 |" in table
-    assert tum_display_name("rgbd_dataset_freiburg2_desk") == "fr2/desk"
-    assert tum_display_name("synthetic_room_00") == "synthetic_room_00"
 
 
 def test_devices() -> None:

@@ -30,6 +30,9 @@ def test_train_writes_checkpoint_metrics_and_config(tmp_path: Path, cache: Path)
     assert len(losses(run_dir)) == 4
     assert (run_dir / "results.json").is_file()
     assert "baseline" in proc.stdout
+    # The synthetic street data is in KITTI's camera frame: top views in the x-z plane,
+    # recorded beside the trajectories for vo.collect.
+    assert (run_dir / "trajectories" / "plot_plane.txt").read_text() == "xz\n"
 
 
 @pytest.mark.slow

@@ -55,6 +55,7 @@ class SyntheticSource:
         self.inner = inner
         self.root = inner.root
         self.trajectory_format = inner.trajectory_format
+        self.plot_plane = inner.plot_plane
         self._split = {"train": names[:-held_out], "val": names[-held_out:]}
         self._split["test"] = self._split["val"]
 

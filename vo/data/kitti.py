@@ -96,6 +96,8 @@ class KittiSource:
     """
 
     trajectory_format = "kitti"
+    plot_plane = "xz"
+    """The ground plane of a top view: KITTI's cameras look along +z with y down."""
 
     def __init__(self, root: str | Path, camera: str = "image_2") -> None:
         if camera not in CAMERAS:

@@ -109,6 +109,8 @@ class TumSource:
     """
 
     trajectory_format = "tum"
+    plot_plane = "xy"
+    """The ground plane of a top view: TUM's motion-capture frame has z up."""
 
     def __init__(
         self,

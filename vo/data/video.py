@@ -92,6 +92,9 @@ class _OneSequence:
     """What the video and image-folder sources share: one named sequence, no poses."""
 
     trajectory_format = "tum"
+    plot_plane = "xz"
+    """The ground plane of a top view: the estimate is in the first camera's frame (looking
+    along +z, y down), there being no world frame without ground truth."""
     streamed = True
     """`vo.eval` runs this source frame by frame (`vo.streaming.StreamingVO`)."""
 

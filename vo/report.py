@@ -1,6 +1,13 @@
-"""Markdown result tables in the layout of the paper's Table 1 (KITTI) and Table 3 (TUM).
+"""Every Markdown and CSV table of results: the one place they are rendered.
 
-Inputs are plain dicts, as ``metrics.json`` holds them:
+- `kitti_table`, `tum_table`: the paper's Table 1 (KITTI) and Table 3 (TUM) layouts, and
+  `results_table`, ``vo.eval``'s ``table.md`` in one of them;
+- `summary_table`: per-sequence, pooled and mean results next to the constant-velocity
+  baseline, what ``vo.train`` and ``vo.eval`` print;
+- `markdown_table`, `csv_table`: the generic renderers `vo.collect` draws its tables
+  through (it computes the cells: means, spreads, intervals).
+
+Inputs are plain dicts, as ``metrics.json`` and ``results.json`` hold them:
 
 - KITTI: ``{method: {sequence: {"t_rel": %, "r_rel": deg/100 m, ...}}}``.
 - TUM: ``{sequence: {variant: translational RMSE}}``; ``None`` marks a failed run (the
@@ -12,8 +19,12 @@ there are several rows, as in the paper.
 
 from __future__ import annotations
 
+import csv
+import io
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+
+from vo.scoring import POOLED, sequence_mean
 
 MISSING = "–"
 """Cell text for a result that was not computed."""
@@ -37,6 +48,13 @@ def _number(value: object, where: str) -> float | None:
 
 def _row(cells: Sequence[str]) -> str:
     return "| " + " | ".join(cells) + " |"
+
+
+def _finite(value: object) -> float | None:
+    """A finite number, or ``None`` for a missing one (``None``, NaN: no 100 m segment)."""
+    if value is None or isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
 
 
 def _format(values: list[float | str | None], digits: int, bold: bool) -> list[str]:
@@ -98,10 +116,10 @@ def kitti_table(
     for k in range(len(KITTI_KEYS)):
         average: list[float | str | None] = []
         for row in range(len(results)):
-            cells = [columns[2 * s + k][row] for s in range(len(sequences))]
-            numbers = [c for c in cells if isinstance(c, float)]
-            complete = bool(numbers) and len(numbers) == len(cells)
-            average.append(sum(numbers) / len(numbers) if complete else MISSING)
+            # Keyed by column number: a sequence named like the pooled key still counts.
+            cells = {str(s): {"v": columns[2 * s + k][row]} for s in range(len(sequences))}
+            mean = sequence_mean(cells, "v")
+            average.append(MISSING if mean is None else mean)
         columns.append(average)
     formatted = [_format(column, digits, bold_best) for column in columns]
     header = ["Method"] + [f"{seq} {key}" for seq in [*sequences, "Avg"] for key in KITTI_KEYS]
@@ -156,28 +174,6 @@ SUMMARY_KEYS: tuple[tuple[str, str, int], ...] = (
 """The model's numbers a summary row shows (key, header, decimals); each is followed by the
 constant-velocity baseline's ``baseline_<key>``."""
 
-POOLED = "all"
-"""The key of the pooled results (every segment and frame of every sequence)."""
-
-
-def _value(value: object) -> float | None:
-    """A finite number, or ``None`` for a missing one (``None``, NaN: no 100 m segment)."""
-    if value is None or isinstance(value, bool) or not isinstance(value, int | float):
-        return None
-    return float(value) if math.isfinite(value) else None
-
-
-def sequence_mean(results: Mapping[str, Mapping[str, object]], key: str) -> float | None:
-    """Mean of ``key`` over the sequences (not `POOLED`); ``None`` if a sequence lacks it.
-
-    The paper's Table 1 "Avg" (`kitti_table`): a mean of per-sequence values, so short
-    sequences weigh as much as long ones, unlike the pooled devkit average.
-    """
-    values = [_value(r.get(key)) for seq, r in results.items() if seq != POOLED]
-    if not values or any(v is None for v in values):
-        return None
-    return sum(v for v in values if v is not None) / len(values)
-
 
 def summary_table(results: Mapping[str, Mapping[str, object]]) -> str:
     """Per-sequence, pooled and mean results next to the constant-velocity baseline.
@@ -205,7 +201,7 @@ def summary_table(results: Mapping[str, Mapping[str, object]]) -> str:
         out = []
         for key, _, digits in SUMMARY_KEYS:
             for name in (key, f"baseline_{key}"):
-                value = _value(values.get(name))
+                value = _finite(values.get(name))
                 out.append(MISSING if value is None else f"{value:.{digits}f}")
         return out
 
@@ -227,3 +223,91 @@ def summary_table(results: Mapping[str, Mapping[str, object]]) -> str:
         "velocity at the training sequences' mean motion."
     )
     return "\n".join(lines) + "\n" + note + "\n"
+
+
+def tum_display_name(name: str) -> str:
+    """``rgbd_dataset_freiburg2_desk`` -> ``fr2/desk`` (the paper's Table 3 names)."""
+    prefix = "rgbd_dataset_freiburg"
+    if name.startswith(prefix) and name[len(prefix) : len(prefix) + 1].isdigit():
+        return f"fr{name[len(prefix)]}/{name[len(prefix) + 2 :]}"
+    return name
+
+
+def results_table(
+    per_seq: Mapping[str, Mapping[str, object]], dataset_format: str, label: str
+) -> str:
+    """Table 1 (``dataset_format="kitti"``) or Table 3 (``"tum"``) of per-sequence scores.
+
+    Args:
+        per_seq: ``{sequence: numbers}`` as `vo.scoring.numbers` gives them (``t_rel``,
+            ``r_rel``, ``ate_rmse``, ``frames``).
+        dataset_format: the dataset's trajectory format (``kitti`` or ``tum``).
+        label: the row (Table 1) or column (Table 3) name of the method.
+
+    Returns:
+        The table and the notes saying what its numbers are (``vo.eval``'s ``table.md``).
+    """
+    if dataset_format == "kitti":
+        with_drift = {s: m for s, m in per_seq.items() if m["t_rel"] is not None}
+        table = kitti_table({label: with_drift}, sequences=list(per_seq))
+        notes = [
+            "t_rel: translation drift (%), r_rel: rotation drift (deg/100 m) over 100-800 m "
+            "segments (KITTI devkit); Avg: mean of the sequences' values (paper's Table 1).",
+        ]
+        if len(with_drift) < len(per_seq):
+            notes.append("–: the sequence has no 100 m segment (its path is shorter).")
+        return table + "\n" + "\n".join(notes) + "\n"
+    names = {s: tum_display_name(s) for s in per_seq}
+    table = tum_table(
+        {names[s]: {label: m["ate_rmse"]} for s, m in per_seq.items()},  # type: ignore[misc]
+        frames={names[s]: m["frames"] for s, m in per_seq.items()},  # type: ignore[misc]
+    )
+    return table + "\nATE: translational RMSE (m) over every frame (paper's Table 3).\n"
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    """A Markdown table in `vo.collect`'s layout: ``| a | b |`` rows under ``|---|---|``.
+
+    Args:
+        header: the column titles.
+        rows: the rows' cells, already formatted (`number`), one per column.
+    """
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for cells in rows:
+        if len(cells) != len(header):
+            raise ValueError(f"a row has {len(cells)} cells for {len(header)} columns: {cells}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def number(value: float | None, spread: float | None = None, digits: int = 3) -> str:
+    """A cell: ``1.234``, ``1.234 ± 0.056`` with a spread, ``-`` for a missing value."""
+    if value is None or not math.isfinite(value):
+        return "-"
+    text = f"{value:.{digits}f}"
+    return text if spread is None else f"{text} ± {spread:.{digits}f}"
+
+
+def csv_table(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
+    """CSV text: the header, then one line per row; ``None`` cells are empty, numbers are
+    written in full precision."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(header)
+    for cells in rows:
+        writer.writerow(["" if v is None else v for v in cells])
+    return out.getvalue()
+
+
+def sequence_line(numbers: Mapping[str, object]) -> str:
+    """One scored sequence in words (``vo.eval``'s log): t_rel, r_rel, ATE, frames, path."""
+
+    def value(key: str, unit: str) -> str:
+        number = numbers[key]
+        return "n/a" if number is None else f"{number:.3f} {unit}"
+
+    return (
+        f"t_rel {value('t_rel', '%')}, r_rel {value('r_rel', 'deg/100 m')}, ATE "
+        f"{value('ate_rmse', 'm')} ({numbers['frames']} frames, "
+        f"{numbers['path_length_m']:.1f} m of path)"
+    )

@@ -1,4 +1,4 @@
-"""Markdown tables reproduce the paper's Table 1 and Table 3 from plain dicts."""
+"""The report tables: the paper's Table 1 and Table 3, the summary table, Markdown and CSV."""
 
 from __future__ import annotations
 
@@ -6,7 +6,20 @@ import statistics
 
 import pytest
 
-from vo.results import FAILED, MISSING, kitti_table, tum_table
+from vo.report import (
+    FAILED,
+    MISSING,
+    csv_table,
+    kitti_table,
+    markdown_table,
+    number,
+    results_table,
+    sequence_line,
+    summary_table,
+    tum_display_name,
+    tum_table,
+)
+from vo.scoring import sequence_mean
 
 SEQUENCES = ("03", "04", "05", "06", "07", "10")
 
@@ -117,3 +130,78 @@ def test_tum_table_missing_variant_and_bad_value() -> None:
         tum_table({"fr1/xyz": {"Ours": float("nan")}})
     with pytest.raises(ValueError, match="no TUM results"):
         tum_table({})
+
+
+TUM_SEQ = "rgbd_dataset_freiburg3_long_office_household"
+
+
+def test_summary_table_rows_and_missing_values() -> None:
+    results = {
+        "07": {
+            "t_rel": 3.0,
+            "r_rel": 1.0,
+            "ate": 2.0,
+            "baseline_t_rel": 30.0,
+            "baseline_r_rel": 9.0,
+            "baseline_ate": 20.0,
+        },
+        "01": {
+            "t_rel": 5.0,
+            "r_rel": float("nan"),
+            "ate": 4.0,
+            "baseline_t_rel": 50.0,
+            "baseline_r_rel": None,
+            "baseline_ate": 40.0,
+        },
+        "all": {
+            "t_rel": 4.5,
+            "r_rel": 1.0,
+            "ate": 3.5,
+            "baseline_t_rel": 45.0,
+            "baseline_r_rel": 9.0,
+            "baseline_ate": 35.0,
+        },
+    }
+    table = summary_table(results).splitlines()
+    assert table[2] == "| 07 | 3.00 | 30.00 | 1.00 | 9.00 | 2.000 | 20.000 |"
+    assert table[3] == "| 01 | 5.00 | 50.00 | – | – | 4.000 | 40.000 |"
+    assert table[4] == "| all (pooled) | 4.50 | 45.00 | 1.00 | 9.00 | 3.500 | 35.000 |"
+    # The mean is the mean of the sequences' values; "–" where a sequence has none.
+    assert table[5] == "| mean of 2 sequences | 4.00 | 40.00 | – | – | 3.000 | 30.000 |"
+    assert table[6].startswith("pooled: every 100-800 m segment")
+    assert sequence_mean(results, "t_rel") == 4.0 and sequence_mean(results, "r_rel") is None
+
+
+def test_table_1_shows_sequences_without_drift_as_missing() -> None:
+    per_seq = {"07": {"t_rel": 3.0, "r_rel": 1.5}, "01": {"t_rel": None, "r_rel": None}}
+    table = results_table(per_seq, "kitti", "Ours")
+    assert "| Ours | 3.00 | 1.50 | – | – | – | – |" in table
+    assert "no 100 m segment" in table
+    full = results_table({"07": {"t_rel": 3.0, "r_rel": 1.5}}, "kitti", "Ours")
+    assert "| Ours | 3.00 | 1.50 | 3.00 | 1.50 |" in full and "no 100 m" not in full
+
+
+def test_table_3_uses_the_papers_sequence_names() -> None:
+    table = results_table({TUM_SEQ: {"ate_rmse": 0.1234, "frames": 16}}, "tum", "Ours")
+    assert "| fr3/long_office_household | 16 | 0.123 |" in table
+    assert tum_display_name("rgbd_dataset_freiburg2_desk") == "fr2/desk"
+    assert tum_display_name("synthetic_room_00") == "synthetic_room_00"
+
+
+def test_markdown_and_csv_tables_render_the_cells_given() -> None:
+    table = markdown_table(["sequence", "a", "b"], [["02", "1.000", "-"]])
+    assert table == "| sequence | a | b |\n|---|---|---|\n| 02 | 1.000 | - |\n"
+    with pytest.raises(ValueError, match="a row has 2 cells for 3 columns"):
+        markdown_table(["sequence", "a", "b"], [["02", "1.000"]])
+    # CSV keeps full precision and leaves missing values empty.
+    text = csv_table(["metric", "x"], [["ate", 0.1 + 0.2], ["t_rel", None]])
+    assert text == "metric,x\nate,0.30000000000000004\nt_rel,\n"
+    assert number(1.23456) == "1.235" and number(1.0, 0.25) == "1.000 ± 0.250"
+    assert number(None) == "-" and number(float("nan")) == "-"
+
+
+def test_sequence_line_says_n_a_without_drift() -> None:
+    record = {"t_rel": None, "r_rel": 1.5, "ate_rmse": 0.25, "frames": 12, "path_length_m": 42.0}
+    assert sequence_line(record) == (
+        "t_rel n/a, r_rel 1.500 deg/100 m, ATE 0.250 m (12 frames, 42.0 m of path)"
+    )

@@ -1,0 +1,398 @@
+"""Scoring an estimate against ground truth: one sequence, and pooled over sequences.
+
+The one definition of what validation (`vo.module.VOModule`, through
+`vo.metrics.torchmetrics.ScoreMetric` for the reduction over processes), ``python -m vo.eval``
+and `vo.collect` report:
+
+- `score_sequence`: one sequence's KITTI drift (devkit), ATE (after an alignment), 1-frame
+  RPE and, with frame times, the translational RPE per second over pairs ``rpe_seconds``
+  apart (the paper's Table 3 metric), as a `SequenceScore` that keeps the per-segment and
+  per-frame errors;
+- `pool`, `pool_scores`: the pooled numbers over sequences (`PooledScore`): the drift over
+  every segment of every sequence in the devkit's order (`pool_drift`), ATE and RPE over
+  every frame and pair (each sequence aligned on its own);
+- `sequence_mean`: the mean of per-sequence values (the paper's Table 1 "Avg");
+- `baseline_trajectory`, `baseline_motion`: the constant-velocity baseline at the training
+  sequences' mean motion, scored like the model;
+- `numbers`, `summary_row`: the JSON records ``metrics.json`` and ``results.json`` hold.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from vo.errors import VOError
+from vo.metrics import (
+    DEVKIT_LENGTHS,
+    AteResult,
+    DriftSegments,
+    ErrorStats,
+    KittiDrift,
+    RpeResult,
+    ate,
+    constant_velocity_trajectory,
+    error_stats,
+    kitti_drift,
+    rpe,
+    summarise_drift,
+    trajectory_distances,
+)
+
+if TYPE_CHECKING:  # the data module imports Lightning
+    from vo.data.datamodule import VODataModule
+
+POOLED = "all"
+"""The key of the pooled record (every segment and frame of every sequence)."""
+
+_SEGMENT_FIELDS = ("first", "last", "length", "speed", "t_err", "r_err")
+
+
+@dataclass(frozen=True)
+class SequenceScore:
+    """The scores of one sequence's estimate, with the errors that pooling needs.
+
+    Attributes:
+        frames: ``N``, the frames compared.
+        path_length: ground-truth path length (m).
+        drift: KITTI devkit drift (its ``per_segment`` errors are pooled by `pool`).
+        ate: ATE after the alignment (``errors`` ``(N,)`` m).
+        rpe: 1-frame RPE (``trans_errors`` m, ``rot_errors`` degrees).
+        speed_errors: ``(P,)`` translational RPE per second (m/s) of the pairs
+            ``rpe_seconds`` apart, or ``None`` when scored without frame times.
+    """
+
+    frames: int
+    path_length: float
+    drift: KittiDrift
+    ate: AteResult
+    rpe: RpeResult
+    speed_errors: np.ndarray | None = None
+
+    @property
+    def speed(self) -> ErrorStats | None:
+        """Statistics of `speed_errors` (``rmse``: the RPE per second), or ``None``."""
+        return None if self.speed_errors is None else error_stats(self.speed_errors)
+
+
+@dataclass(frozen=True)
+class PooledScore:
+    """Scores pooled over sequences (`pool`).
+
+    Attributes:
+        sequences: sequences pooled; frames: frames pooled.
+        drift: devkit drift over every segment of every sequence.
+        ate: ATE statistics over every frame (each sequence aligned on its own), m.
+        rpe_trans, rpe_rot: 1-frame RPE over every pair (m, degrees).
+        speed: RPE per second over every pair (m/s), ``None`` when not scored.
+    """
+
+    sequences: int
+    frames: int
+    drift: KittiDrift
+    ate: ErrorStats
+    rpe_trans: ErrorStats
+    rpe_rot: ErrorStats
+    speed: ErrorStats | None = None
+
+
+def rpe_per_second(
+    gt: np.ndarray, est: np.ndarray, stamps: np.ndarray, seconds: float, name: str
+) -> np.ndarray:
+    """Translational RPE of each pair ``seconds`` apart, per second of the pair.
+
+    Args:
+        gt: ``(N, 4, 4)`` ground truth; est: ``(N, 4, 4)`` the estimate of the same frames.
+        stamps: ``(N,)`` frame times (s), which give the frame rate.
+        seconds: the pair duration wanted (s).
+        name: names the sequence in the error message (``"validation sequence 02"``).
+
+    Returns:
+        ``(P,)`` position errors over the pairs' duration (m/s); the pair distance in frames
+        is ``seconds`` over the median frame interval, at least one frame.
+    """
+    if stamps is None or len(stamps) < 2:
+        raise VOError(f"{name}: no timestamps, so no RPE per second")
+    frame_seconds = float(np.median(np.diff(stamps)))
+    delta = max(1, round(seconds / frame_seconds))
+    return rpe(gt, est, delta).trans_errors / (delta * frame_seconds)
+
+
+def score_sequence(
+    gt: np.ndarray,
+    est: np.ndarray,
+    align: str = "se3",
+    stamps: np.ndarray | None = None,
+    rpe_seconds: float | None = None,
+    name: str = "",
+) -> SequenceScore:
+    """Score one sequence.
+
+    Args:
+        gt: ``(N, 4, 4)`` ground truth; est: ``(N, 4, 4)`` estimate of the same frames.
+        align: ATE alignment (`vo.metrics.ALIGNMENTS`).
+        stamps: ``(N,)`` frame times (s); needed with ``rpe_seconds``.
+        rpe_seconds: score the RPE per second over pairs this far apart (`rpe_per_second`).
+        name: names the sequence in error messages (``"validation sequence 02"``).
+    """
+    speed = None
+    if rpe_seconds is not None:
+        speed = rpe_per_second(gt, est, stamps, rpe_seconds, name)
+    return SequenceScore(
+        frames=len(gt),
+        path_length=float(trajectory_distances(gt)[-1]),
+        drift=kitti_drift(gt, est),
+        ate=ate(gt, est, align=align),
+        rpe=rpe(gt, est, delta=1, delta_unit="frames"),
+        speed_errors=speed,
+    )
+
+
+def pool_drift(
+    parts: Sequence[DriftSegments],
+    positions: Sequence[int] | np.ndarray | None = None,
+    lengths: Sequence[float] = DEVKIT_LENGTHS,
+) -> KittiDrift:
+    """The devkit drift over the segments of several sequences.
+
+    The devkit sums the float32 segment errors in order: sequence, first frame, length.
+    The segments are pooled in that order, with each segment's sequence given by
+    ``positions``; segments with equal keys are ordered by their errors, so the result
+    never depends on the order of ``parts`` (or of the processes that computed them).
+
+    Args:
+        parts: the segments of each sequence (`vo.metrics.segment_errors`), or one
+            `DriftSegments` holding the segments of many.
+        positions: per part, its sequence's position in the evaluation; or, with one part,
+            ``(S,)`` a position per segment. Default: the parts' order.
+        lengths: the segment lengths (m), for the per-length bins.
+    """
+    if not parts:
+        raise ValueError("no segments to pool (expected at least one sequence)")
+    cols = {f: np.concatenate([getattr(p, f) for p in parts]) for f in _SEGMENT_FIELDS}
+    if positions is None:
+        positions = range(len(parts))
+    positions = np.asarray(positions, dtype=np.int64)
+    if positions.shape[0] == len(parts):
+        seq = np.repeat(positions, [len(p.first) for p in parts])
+    elif len(parts) == 1 and positions.shape[0] == len(cols["first"]):
+        seq = positions
+    else:
+        raise ValueError(
+            f"{positions.shape[0]} positions for {len(parts)} parts of "
+            f"{len(cols['first'])} segments; expected one per part or per segment"
+        )
+    order = np.lexsort((cols["r_err"], cols["t_err"], cols["length"], cols["first"], seq))
+    return summarise_drift(DriftSegments(**{f: v[order] for f, v in cols.items()}), lengths)
+
+
+def pool(
+    segments: Sequence[DriftSegments],
+    positions: Sequence[int] | np.ndarray | None,
+    ate_errors: Sequence[np.ndarray],
+    rpe_trans: Sequence[np.ndarray],
+    rpe_rot: Sequence[np.ndarray],
+    speed_errors: Sequence[np.ndarray] | None,
+    sequences: int,
+    frames: int,
+) -> PooledScore:
+    """Pool per-sequence errors: drift by `pool_drift`, every error statistic over the
+    concatenated (then sorted, `vo.metrics.error_stats`) errors of every sequence."""
+
+    def stats(parts: Sequence[np.ndarray]) -> ErrorStats:
+        return error_stats(np.concatenate(list(parts)) if len(parts) else np.zeros(0))
+
+    return PooledScore(
+        sequences=sequences,
+        frames=frames,
+        drift=pool_drift(segments, positions),
+        ate=stats(ate_errors),
+        rpe_trans=stats(rpe_trans),
+        rpe_rot=stats(rpe_rot),
+        speed=None if speed_errors is None else stats(speed_errors),
+    )
+
+
+def pool_scores(scores: Sequence[SequenceScore]) -> PooledScore:
+    """`pool` the `SequenceScore` of each sequence, in evaluation order."""
+    with_speed = all(s.speed_errors is not None for s in scores)
+    return pool(
+        [s.drift.per_segment for s in scores],
+        None,
+        [s.ate.errors for s in scores],
+        [s.rpe.trans_errors for s in scores],
+        [s.rpe.rot_errors for s in scores],
+        [s.speed_errors for s in scores] if with_speed else None,  # type: ignore[misc]
+        sequences=len(scores),
+        frames=sum(s.frames for s in scores),
+    )
+
+
+def finite(value: float) -> float | None:
+    """JSON has no NaN: a metric without data (no 100 m segment) is ``None``."""
+    return float(value) if math.isfinite(value) else None
+
+
+def numbers(score: SequenceScore | PooledScore) -> dict[str, Any]:
+    """The JSON-ready numbers ``metrics.json`` holds (t_rel %, r_rel deg/100 m, metres, RPE
+    rotation in degrees): a sequence's, with its path length and ATE scale, or pooled."""
+    if isinstance(score, SequenceScore):
+        head: dict[str, Any] = {"frames": score.frames, "path_length_m": score.path_length}
+        absolute, trans, rot = score.ate.stats, score.rpe.trans, score.rpe.rot
+    else:
+        head = {"sequences": score.sequences, "frames": score.frames}
+        absolute, trans, rot = score.ate, score.rpe_trans, score.rpe_rot
+    out = {
+        **head,
+        "t_rel": finite(score.drift.t_rel),
+        "r_rel": finite(score.drift.r_rel),
+        "segments": score.drift.segments,
+        "ate_rmse": absolute.rmse,
+        "ate_mean": absolute.mean,
+        "ate_median": absolute.median,
+        "ate_max": absolute.max,
+        "rpe_trans_rmse": trans.rmse,
+        "rpe_rot_rmse_deg": rot.rmse,
+    }
+    if isinstance(score, SequenceScore):
+        out["ate_scale"] = score.ate.scale
+    return out
+
+
+def _row_values(score: SequenceScore | PooledScore) -> dict[str, float]:
+    rmse = score.ate.rmse
+    out = {"t_rel": score.drift.t_rel, "r_rel": score.drift.r_rel, "ate": rmse}
+    if score.speed is not None:
+        out["rpe_trans"] = score.speed.rmse
+    return out
+
+
+def summary_row(
+    model: SequenceScore | PooledScore, baseline: SequenceScore | PooledScore | None
+) -> dict[str, float | None]:
+    """``{t_rel, r_rel, ate[, rpe_trans]}`` of the model and the same under ``baseline_``
+    (``None`` without a baseline): `vo.report.summary_table`'s row and a row of the
+    ``results.json`` training writes. NaN where there is no value (no 100 m segment)."""
+    values: dict[str, float | None] = dict(_row_values(model))
+    base = None if baseline is None else _row_values(baseline)
+    for key in list(values):
+        values[f"baseline_{key}"] = None if base is None else base[key]
+    return values
+
+
+def sequence_mean(
+    results: Mapping[str, Mapping[str, object]], key: str, skip_missing: bool = False
+) -> float | None:
+    """Mean of ``key`` over the sequences (not `POOLED`).
+
+    The paper's Table 1 "Avg": a mean of per-sequence values, so short sequences weigh as
+    much as long ones, unlike the pooled devkit average. ``None`` if a sequence lacks the
+    value (``None``, NaN: no 100 m segment), or with ``skip_missing`` the mean over the
+    sequences that have it (``None`` if none has).
+    """
+    values = [_value(r.get(key)) for seq, r in results.items() if seq != POOLED]
+    present = [v for v in values if v is not None]
+    if not present or (not skip_missing and len(present) < len(values)):
+        return None
+    return statistics.fmean(present)  # correctly rounded (math.fsum), whatever the order
+
+
+def _value(value: object) -> float | None:
+    """A finite number, or ``None`` for a missing one (``None``, NaN, not a number)."""
+    if value is None or isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
+def baseline_trajectory(
+    motion: np.ndarray, frames: int, start: np.ndarray | None = None
+) -> np.ndarray:
+    """``(frames, 4, 4)`` constant-velocity trajectory at ``(6,)`` relative ``motion``,
+    from the identity or from the ``(4, 4)`` pose ``start``."""
+    base = constant_velocity_trajectory(motion, frames)
+    return base if start is None else start @ base
+
+
+def baseline_motion(datamodule: VODataModule) -> tuple[np.ndarray | None, str]:
+    """The constant-velocity baseline's relative pose, as training computes it.
+
+    Returns:
+        ``(6,)`` mean relative motion of the data config's training sequences (every
+        ``stride`` frames), or ``None`` with the reason when they cannot be read (e.g. a
+        dataset folder holding only the test sequences); and a line saying which.
+    """
+    try:
+        names = datamodule.sequence_names("train")
+        motion = datamodule.mean_relative_motion()
+    except VOError as err:
+        return None, f"baseline: n/a (the training sequences' motion is needed: {err})"
+    return motion, f"baseline: constant velocity at the mean motion of data.train_sequences {names}"
+
+
+@dataclass(frozen=True)
+class EvaluationSummary:
+    """The scored sequences of one evaluation, pooled, averaged and against the baseline.
+
+    Attributes:
+        sequences: ``{name: score}`` in evaluation order.
+        pooled: `pool_scores` of them.
+        baselines: the constant-velocity baseline's score of each sequence (``None`` when
+            the training sequences' motion could not be read).
+        pooled_baseline: `pool_scores` of the baselines, or ``None``.
+    """
+
+    sequences: dict[str, SequenceScore]
+    pooled: PooledScore
+    baselines: dict[str, SequenceScore] | None
+    pooled_baseline: PooledScore | None
+
+    def record(self) -> dict[str, Any]:
+        """``mean`` (of the per-sequence t_rel, r_rel, ate_rmse: Table 1's "Avg") and, with
+        a baseline, ``baseline``: ``{"sequences": {name: numbers}, "pooled": numbers}``."""
+        per_seq = {name: numbers(s) for name, s in self.sequences.items()}
+        out: dict[str, Any] = {
+            "mean": {k: sequence_mean(per_seq, k) for k in ("t_rel", "r_rel", "ate_rmse")}
+        }
+        if self.baselines is not None and self.pooled_baseline is not None:
+            out["baseline"] = {
+                "sequences": {name: numbers(s) for name, s in self.baselines.items()},
+                "pooled": numbers(self.pooled_baseline),
+            }
+        return out
+
+    def rows(self) -> dict[str, dict[str, float | None]]:
+        """`summary_row` per sequence and under `POOLED`: `vo.report.summary_table`'s input."""
+        base = self.baselines
+        out = {
+            n: summary_row(s, None if base is None else base[n]) for n, s in self.sequences.items()
+        }
+        out[POOLED] = summary_row(self.pooled, self.pooled_baseline)
+        return out
+
+
+def summarise_evaluation(
+    scored: Mapping[str, tuple[np.ndarray, SequenceScore]],
+    motion: np.ndarray | None,
+    align: str,
+) -> EvaluationSummary:
+    """Pool the scored sequences and score the baseline on each.
+
+    Args:
+        scored: ``{name: (ground truth (N, 4, 4), score)}`` in evaluation order.
+        motion: ``(6,)`` the baseline's relative motion (`baseline_motion`), or ``None``.
+        align: the ATE alignment, as the model's.
+    """
+    scores = {name: score for name, (_, score) in scored.items()}
+    baselines = pooled_baseline = None
+    if motion is not None:
+        baselines = {
+            name: score_sequence(gt, baseline_trajectory(motion, len(gt), gt[0]), align)
+            for name, (gt, _) in scored.items()
+        }
+        pooled_baseline = pool_scores(list(baselines.values()))
+    return EvaluationSummary(scores, pool_scores(list(scores.values())), baselines, pooled_baseline)
