@@ -18,6 +18,7 @@ from vo.report import (
     summary_table,
     tum_display_name,
     tum_table,
+    unscored_line,
 )
 from vo.scoring import sequence_mean
 
@@ -205,3 +206,14 @@ def test_sequence_line_says_n_a_without_drift() -> None:
     assert sequence_line(record) == (
         "t_rel n/a, r_rel 1.500 deg/100 m, ATE 0.250 m (12 frames, 42.0 m of path)"
     )
+
+
+def test_unscored_line_names_the_sequences_and_their_files() -> None:
+    per_seq = {
+        "clip": {"frames": 9, "ground_truth": False, "files": {"tum": "a.txt", "kitti": "b.txt"}},
+        "07": {"frames": 9, "t_rel": 1.0},
+    }
+    assert unscored_line(per_seq) == (
+        "Not scored (no ground truth; metrics need it): clip. Trajectories: a.txt, b.txt"
+    )
+    assert unscored_line({"07": per_seq["07"]}) is None

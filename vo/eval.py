@@ -1,38 +1,29 @@
 """``python -m vo.eval ckpt_path=PATH [data=kitti data.root=...]``: evaluate a checkpoint.
 
-The network is rebuilt from the checkpoint alone (`vo.checkpoints.load_module`). Every
-sequence of the split runs whole: windows of ``seq_len`` frames that overlap by one frame,
-chained into one trajectory (`vo.trajectory.chain_windows`), or frame by frame through
-`vo.streaming.StreamingVO` (``streaming=true``; ``carry_state=true`` also streams, keeping
-the tracker state and the memory across windows). The data config is the checkpoint's, or
-the chosen ``data=...`` group with the checkpoint's window length, stride, image size and
-normalisation unless those are set on the command line (`eval_data_config`). It runs on
-``device`` (``auto``: CUDA when available) with a progress bar per sequence.
+The network is rebuilt from the checkpoint alone (`vo.checkpoints.load_module`); every
+sequence of the split runs whole (`vo.inference`: windows chained into one trajectory, or
+frame by frame through `vo.streaming.StreamingVO` with ``streaming=true`` or
+``carry_state=true``), is scored (`vo.scoring`) and written (`vo.evalfiles`). The data config
+is the checkpoint's, or the chosen ``data=...`` group with the checkpoint's window length,
+stride, image size and normalisation unless set on the command line (`eval_data_config`).
 
 The run folder (``hydra.run.dir``) receives, and an evaluation never overwrites:
 
 - ``config.yaml``: this evaluation's resolved config, with the data config it used;
-- ``trajectories/<seq>.txt``: the estimate, KITTI (12 numbers a row) or TUM format, which
-  ``evo`` reads; ``trajectories/<seq>_gt.txt``: the ground truth of the same frames. The
-  estimate starts at the first ground-truth pose (the identity for KITTI), or at the
-  identity for a sequence without ground truth, which also gets the other format as
-  ``trajectories/<seq>.<kitti|tum>.txt`` and a top view ``plots/<seq>_trajectory.png``,
-  and is not scored (``data=video`` / ``data=images``, your own footage, are such
-  sequences; they run frame by frame through `StreamingVO`);
-- ``metrics.json``: per sequence and pooled KITTI drift (devkit), ATE (``ate_align``) and
-  1-frame RPE (`vo.scoring`), and the top views' ``plot_plane`` (the data source's); the
-  pooled drift averages every segment of every sequence, as the devkit;
-  ``mean``: the mean of the per-sequence values (Table 1's "Avg"); ``baseline``: the same
-  numbers for the constant-velocity baseline at the training sequences' mean motion, as
-  training reports it (``baseline_note`` says why it is absent when those sequences cannot
-  be read). Both averages and the baseline are printed (`vo.report.summary_table`);
-- ``table.md``: the paper's Table 1 layout (KITTI-like data: t_rel / r_rel per sequence and
-  their mean) or Table 3 (TUM: ATE RMSE and frame count per sequence); a sequence shorter
-  than 100 m has no drift segment and shows "–";
-- ``plots/<seq>_trajectory.png`` (top view with the ground truth), and
-  ``plots/<seq>_drift_length.png`` / ``plots/<seq>_drift_speed.png`` where the sequence has
-  a segment bin with the devkit's 3 segments of 100 m or more (``all_drift_*.png`` pools
-  the sequences); ``metrics.json`` says why a plot was skipped.
+- ``trajectories/<seq>.txt`` (the estimate, from the first ground-truth pose) and
+  ``<seq>_gt.txt``, KITTI or TUM format (``format``), which ``evo`` reads. A sequence without
+  ground truth (``data=video`` / ``data=images``, your own footage) is not scored: its
+  estimate, from the identity, comes in both formats (``<seq>.<kitti|tum>.txt``);
+- ``metrics.json``: per sequence and pooled KITTI drift (devkit: every segment of every
+  sequence), ATE (``ate_align``) and 1-frame RPE; ``mean``: the mean of the per-sequence
+  values (Table 1's "Avg"); ``baseline``: the same for the constant-velocity baseline at the
+  training sequences' mean motion (``baseline_note`` says why it may be absent);
+  ``plot_plane``: the top views' plane, the data source's;
+- ``table.md``: the paper's Table 1 (KITTI-like data: t_rel / r_rel, "–" under 100 m of path)
+  or Table 3 (TUM: ATE RMSE and frames), printed with `vo.report.summary_table`;
+- ``plots/<seq>_trajectory.png`` (top view) and ``plots/<seq>_drift_length.png`` /
+  ``_drift_speed.png`` where a segment bin has the devkit's 3 segments of 100 m or more
+  (``all_drift_*.png`` pools the sequences); ``metrics.json`` says why a plot was skipped.
 """
 
 from __future__ import annotations
@@ -59,7 +50,7 @@ from vo.evalfiles import drift_plots, write_scored, write_unscored
 from vo.files import atomic_write_text, existing_outputs
 from vo.inference import resolve_device, sequence_estimates
 from vo.metrics import ALIGNMENTS
-from vo.report import results_table, summary_table
+from vo.report import results_table, summary_table, unscored_line
 from vo.streaming import StreamingVO
 
 log = logging.getLogger(__name__)
@@ -204,13 +195,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         print(table)
         print(summary_table(summary.rows()))
         print(note)
-    unscored = [s for s, m in per_seq.items() if not m.get("ground_truth", True)]
-    if unscored:
-        files = [f for s in unscored for f in per_seq[s]["files"].values()]
-        print(
-            f"Not scored (no ground truth; metrics need it): {', '.join(unscored)}. "
-            f"Trajectories: {', '.join(files)}"
-        )
+    note = unscored_line(per_seq)
+    if note:
+        print(note)
     atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     print(f"Outputs: {run_dir}")
     return metrics

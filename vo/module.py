@@ -2,8 +2,10 @@
 
 It builds the network and the loss from their configs through the registries, so the
 paper's ablations are config overrides of this one class. Validation runs whole held-out
-sequences: window predictions are chained into one trajectory per sequence and scored with
-the KITTI drift and ATE metrics, next to a constant-velocity baseline.
+sequences: window predictions are chained into one trajectory per sequence and scored by
+`vo.scoring` (KITTI drift, ATE, RPE per second), next to a constant-velocity baseline; the
+pooled numbers come from `vo.scoring.pool` through `vo.metrics.torchmetrics.ScoreMetric`,
+which gathers the errors of every process.
 
 Each validation logs ``val/t_rel``, ``val/r_rel``, ``val/ate``, ``val/rpe_trans`` (the
 translational RPE over pairs ``val.rpe_seconds`` apart, RMSE in m/s for 1 s: the paper's

@@ -311,3 +311,16 @@ def sequence_line(numbers: Mapping[str, object]) -> str:
         f"{value('ate_rmse', 'm')} ({numbers['frames']} frames, "
         f"{numbers['path_length_m']:.1f} m of path)"
     )
+
+
+def unscored_line(per_seq: Mapping[str, Mapping[str, object]]) -> str | None:
+    """The sequences without ground truth and their trajectory files, in words (``None``
+    when every sequence was scored): what ``vo.eval`` prints after the tables."""
+    unscored = {s: m for s, m in per_seq.items() if m.get("ground_truth", True) is False}
+    if not unscored:
+        return None
+    files = [f for m in unscored.values() for f in m["files"].values()]  # type: ignore[attr-defined]
+    return (
+        f"Not scored (no ground truth; metrics need it): {', '.join(unscored)}. "
+        f"Trajectories: {', '.join(files)}"
+    )

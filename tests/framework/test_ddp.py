@@ -69,7 +69,8 @@ def test_every_rank_sequence_reaches_results_and_logs(runs: dict[str, Any]) -> N
     run = runs["ddp"]
     # Rank 1's sequence is in rank 0's outputs: trajectories are gathered with the results.
     written = sorted(p.name for p in (run / "trajectories").iterdir())
-    assert written == sorted(f"{s}_{kind}.txt" for s in SEQUENCES for kind in ("est", "gt"))
+    expected = [f"{s}_{kind}.txt" for s in SEQUENCES for kind in ("est", "gt")]
+    assert written == sorted([*expected, "plot_plane.txt"])  # the top views' plane (vo.plots)
     with (run / "csv" / "metrics.csv").open() as handle:
         rows = [r for r in csv.DictReader(handle) if r.get("val/ate")]
     # The pooled ATE over all three sequences, logged once per validation by rank 0.
