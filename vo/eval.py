@@ -50,6 +50,7 @@ from vo.evalfiles import drift_plots, write_scored, write_unscored
 from vo.files import atomic_write_text, existing_outputs
 from vo.inference import resolve_device, sequence_estimates
 from vo.metrics import ALIGNMENTS
+from vo.posefile import POSE_FORMATS
 from vo.report import results_table, summary_table, unscored_line
 from vo.streaming import StreamingVO
 
@@ -61,7 +62,7 @@ KEPT_FROM_CHECKPOINT = ("seq_len", "stride", "height", "width", "mean", "std")
 OUTPUTS = ("config.yaml", "metrics.json", "table.md", "trajectories", "plots")
 """What an evaluation writes into its run folder; any of them there means an earlier one."""
 
-FORMATS = ("auto", "kitti", "tum")
+FORMATS = ("auto", *POSE_FORMATS.names())
 """Values of ``format``: the dataset's own, or either file format."""
 
 

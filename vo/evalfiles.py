@@ -15,22 +15,15 @@ import numpy as np
 
 from vo.metrics import KittiDrift
 from vo.plots import plot_trajectory, save_drift_plots, save_figure
-from vo.posefile import write_kitti_poses, write_tum_trajectory
+from vo.posefile import write_trajectory
 from vo.report import sequence_line
 from vo.scoring import SequenceScore, numbers, score_sequence
+from vo.trajectory import Trajectory
 
 log = logging.getLogger("vo.eval")
 
 OTHER_FORMAT = {"kitti": "tum", "tum": "kitti"}
 """A sequence without ground truth gets its trajectory in both formats: this is the other."""
-
-
-def write_trajectory(path: Path, fmt: str, stamps: np.ndarray, poses: np.ndarray) -> None:
-    """``(N, 4, 4)`` poses as a KITTI (``fmt="kitti"``) or TUM (with ``(N,)`` stamps) file."""
-    if fmt == "kitti":
-        write_kitti_poses(path, poses)
-    else:
-        write_tum_trajectory(path, stamps, poses)
 
 
 def drift_plots(run_dir: Path, stem: str, drift: KittiDrift, record: dict[str, Any]) -> None:
@@ -65,8 +58,8 @@ def write_scored(
         The sequence's ``metrics.json`` entry (`vo.scoring.numbers`, with ``drift_plots``
         when plotted) and its score, for pooling.
     """
-    write_trajectory(run_dir / f"trajectories/{name}.txt", fmt, stamps, est)
-    write_trajectory(run_dir / f"trajectories/{name}_gt.txt", fmt, stamps, gt)
+    write_trajectory(run_dir / f"trajectories/{name}.txt", fmt, Trajectory(est, stamps))
+    write_trajectory(run_dir / f"trajectories/{name}_gt.txt", fmt, Trajectory(gt, stamps))
     score = score_sequence(gt, est, align)
     record = numbers(score)
     if plots:
@@ -93,7 +86,7 @@ def write_unscored(
         OTHER_FORMAT[fmt]: f"trajectories/{name}.{OTHER_FORMAT[fmt]}.txt",
     }
     for kind, rel in files.items():
-        write_trajectory(run_dir / rel, kind, stamps, est)
+        write_trajectory(run_dir / rel, kind, Trajectory(est, stamps))
     record: dict[str, Any] = {"frames": len(est), "ground_truth": False, "files": files}
     if plots:
         figure = plot_trajectory(None, {"estimate (no ground truth)": est}, plane, name)

@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from vo.data.datamodule import VODataModule
 from vo.data.images import normalise, to_unit
-from vo.data.sequence import Sequence
+from vo.data.sequence import ImageSequence
 from vo.data.windows import WindowDataset
 from vo.errors import ConfigError
 from vo.models.network import BeyondTrackingNet
@@ -159,7 +159,7 @@ def sequence_estimates(
     batch_size: int,
     stream: StreamingVO | None,
     progress: bool,
-) -> Iterator[tuple[Sequence, np.ndarray, np.ndarray]]:
+) -> Iterator[tuple[ImageSequence, np.ndarray, np.ndarray]]:
     """Estimate every sequence of ``split`` in turn, with a progress bar each.
 
     Args:
