@@ -5,8 +5,9 @@ once with a message that names the key, the value and what to change.
   value left ``???`` is a `ConfigError` naming every such key, and the machine-dependent
   trainer values are settled there (`resolve_machine`: ``trainer.precision=bf16-auto``, the
   warning on a CPU training at the paper's sizes).
-- `validate` is the one place for checks across fields: the types and ranges of the numeric
-  fields of ``trainer``, ``optim`` and ``data`` (`FIELDS`), plugin names, paths.
+- `validate` runs every check of a resolved config: the types and ranges of the numeric
+  fields of ``trainer``, ``optim`` and ``data`` (`FIELDS`), then the checks that relate
+  fields (`vo.checks.CHECKS`, the one place for them), plugin names and paths.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Any
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import InterpolationResolutionError, MissingMandatoryValue
 
+from vo.checks import check_fields_together, training_priors
 from vo.errors import ConfigError
 from vo.registry import ATTENTIONS, DATASETS, ENCODERS, LOSSES, MEMORY_POLICIES, TRACKERS, Registry
 
@@ -76,10 +78,13 @@ def to_plain(cfg: DictConfig | Mapping[str, Any]) -> dict[str, Any]:
     (`resolve_machine`), so that the stored config says what actually ran.
 
     Raises:
-        ConfigError: values are left ``???`` (naming every such key and what to pass) or an
-            interpolation does not resolve.
+        ConfigError: a training's data config has no priors (`vo.checks.training_priors`:
+            its interpolations could not resolve), values are left ``???`` (naming every
+            such key and what to pass) or an interpolation does not resolve.
     """
     if isinstance(cfg, DictConfig):
+        # Before the missing keys: data=video names data.path too, but cannot train at all.
+        training_priors(cfg)
         missing = missing_keys(cfg)
         if missing:
             hints = [_MISSING_HINTS.get(key, f"{key}=VALUE") for key in missing]
@@ -314,9 +319,19 @@ FIELDS: tuple[Field, ...] = (
     _data("height", int, 1, "the network input height is in pixels", optional=True),
     _data("width", int, 1, "the network input width is in pixels", optional=True),
     _data("train_step", int, 1, "training windows start every train_step frames", optional=True),
-    _data("k", float, 0, "the loss's rotation weight cannot be negative", optional=True),
-    _data("theta_rot", float, 0, "a memory threshold in radians", optional=True),
-    _data("theta_trans", float, 0, "a memory threshold in metres", optional=True),
+    _data("random_offset", bool, None, "", optional=True),
+    _data(
+        "train_windows.count",
+        int,
+        1,
+        "windows per epoch",
+        null="a window every train_step frames",
+        optional=True,
+    ),
+    # data.priors (absent or null for sources without ground truth: vo.checks.training_priors)
+    _data("priors.k", float, 0, "the loss's rotation weight cannot be negative", optional=True),
+    _data("priors.theta_rot", float, 0, "a memory threshold in radians", optional=True),
+    _data("priors.theta_trans", float, 0, "a memory threshold in metres", optional=True),
     *(
         Field(f"data.augment.{name}", float, 0, 1, why="a probability", optional=True)
         for name in ("reverse_prob", "jitter_prob")
@@ -402,7 +417,8 @@ def validate(cfg: Mapping[str, Any]) -> None:
     """Raise `ConfigError` on the first invalid value of a resolved training/eval config.
 
     Types and ranges come first (`FIELDS`), so that a value of the wrong type is named
-    before anything compares it; then the fields of several forms, plugin names and paths.
+    before anything compares it; then the fields of several forms, the checks that relate
+    fields (`vo.checks.CHECKS`), plugin names and paths.
     """
     for field in FIELDS:
         section = field.key.split(".", 1)[0]
@@ -422,6 +438,7 @@ def validate(cfg: Mapping[str, Any]) -> None:
             )
     if "trainer" in cfg:
         _check_trainer_unions(_get(cfg, "trainer"))
+    check_fields_together(cfg)
     _check_pretrained(cfg)
     for key, registry, group in _PLUGIN_KEYS:
         name = _get(cfg, key)

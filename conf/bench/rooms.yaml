@@ -12,8 +12,9 @@ data:
   # Held-out sequences (validation and test).
   held_out: 8
   # TUM's rotation weight and memory thresholds (paper Section 4.1).
-  k: 1.0
-  theta_rot: 0.01
-  theta_trans: 0.01
+  priors:
+    k: 1.0
+    theta_rot: 0.01
+    theta_trans: 0.01
 # Which benchmark set a run belongs to, for tables and dashboards.
 bench: rooms

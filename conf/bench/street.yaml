@@ -12,8 +12,9 @@ data:
   # Held-out sequences (validation and test).
   held_out: 8
   # KITTI's rotation weight and memory thresholds fit the street motion (conf/data/synthetic.yaml).
-  k: 100.0
-  theta_rot: 0.005
-  theta_trans: 0.6
+  priors:
+    k: 100.0
+    theta_rot: 0.005
+    theta_trans: 0.6
 # Which benchmark set a run belongs to, for tables and dashboards.
 bench: street

@@ -85,14 +85,17 @@ cache:
 mean: [0.45, 0.432, 0.411]
 # Per-channel RGB standard deviation (FlowNetS uses 1).
 std: [1.0, 1.0, 1.0]
+# The dataset's motion priors, read by the loss and the memory policy (conf/data/kitti.yaml).
 # The street sequences move like KITTI's: per frame, 0.5-1.2 m (median by sequence;
 # KITTI 00: 0.85 m) and 0.002-0.005 rad (KITTI 00: 0.006 rad), translation/rotation ratio
 # 60-220 (KITTI 00: 62). So KITTI's k and memory thresholds fit them as they are: one
 # slot per ~frame of driving, fewer when stopped. For layout=tum (rooms: 0.007-0.009 m and
-# 0.008-0.009 rad per frame, like TUM RGB-D) use TUM's k = 1 and 0.01 rad / 0.01 m.
-# Rotation weight k of the loss (KITTI's 100; see above).
-k: 100.0
-# Rotation threshold of the parallax memory policy in radians (KITTI's 0.005).
-theta_rot: 0.005
-# Translation threshold of the parallax memory policy in metres (KITTI's 0.6).
-theta_trans: 0.6
+# 0.008-0.009 rad per frame, like TUM RGB-D) use TUM's, as conf/bench/rooms.yaml does:
+# data.priors="{k: 1.0, theta_rot: 0.01, theta_trans: 0.01}".
+priors:
+  # Rotation weight k of the loss (KITTI's 100; see above).
+  k: 100.0
+  # Rotation threshold of the parallax memory policy in radians (KITTI's 0.005).
+  theta_rot: 0.005
+  # Translation threshold of the parallax memory policy in metres (KITTI's 0.6).
+  theta_trans: 0.6

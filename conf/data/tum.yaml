@@ -121,9 +121,13 @@ cache:
 mean: [0.45, 0.432, 0.411]
 # Per-channel RGB standard deviation (FlowNetS uses 1).
 std: [1.0, 1.0, 1.0]
-# Rotation weight k of the loss (paper: 1 on TUM RGB-D), read by the loss config.
-k: 1.0
-# Rotation threshold of the parallax memory policy in radians (paper: 0.01 rad, 0.01 m).
-theta_rot: 0.01
-# Translation threshold of the parallax memory policy in metres.
-theta_trans: 0.01
+# The dataset's motion priors (paper Section 4.1): what the loss and the memory policy read
+# from the data, by interpolation (conf/loss/paper.yaml, conf/model/memory/parallax.yaml);
+# not arguments of the dataset plugin.
+priors:
+  # Rotation weight k of the loss (paper: 1 on TUM RGB-D).
+  k: 1.0
+  # Rotation threshold of the parallax memory policy in radians (paper: 0.01 rad, 0.01 m).
+  theta_rot: 0.01
+  # Translation threshold of the parallax memory policy in metres.
+  theta_trans: 0.01

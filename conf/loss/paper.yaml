@@ -1,8 +1,8 @@
 # The paper's loss (3.5): 1/t sum of relative errors + sum of 1/i-weighted absolute errors,
 # each |dt| + k |dw| (Euclidean norms of translation and rotation-vector differences).
 name: paper
-# Rotation weight k (KITTI 100, TUM 1), from the data config.
-k: ${data.k}
+# Rotation weight k (KITTI 100, TUM 1): the dataset's prior (data.priors, conf/data/kitti.yaml).
+k: ${data.priors.k}
 # Without a refiner (memory none: variant=tracking, variant=deepvo), whether L_global also
 # applies to the integrated relative poses. Default false, the paper's reading: "Our model
 # learns relative and absolute poses in the Tracking and Refining modules separately"

@@ -51,8 +51,32 @@ def kitti_mini_cfg(kitti_mini: Path, tmp_path: Path, **overrides: Any) -> DictCo
 )
 def test_paper_values(name: str, k: float, theta_rot: float, theta_trans: float) -> None:
     cfg = OmegaConf.load(CONF / f"{name}.yaml")
-    assert (cfg.k, cfg.theta_rot, cfg.theta_trans, cfg.seq_len) == (k, theta_rot, theta_trans, 11)
+    priors = cfg.priors
+    assert (priors.k, priors.theta_rot, priors.theta_trans, cfg.seq_len) == (
+        k,
+        theta_rot,
+        theta_trans,
+        11,
+    )
     assert cfg.name == name
+
+
+def test_priors_reach_no_plugin_and_older_configs_still_build(
+    kitti_mini: Path, tmp_path: Path
+) -> None:
+    cfg = OmegaConf.to_container(kitti_mini_cfg(kitti_mini, tmp_path), resolve=True)
+    assert cfg["priors"] == {"k": 100.0, "theta_rot": 0.005, "theta_trans": 0.6}
+    dm = VODataModule(cfg)
+    assert "priors" not in dm.plugin_cfg and dm.cfg["priors"] == cfg["priors"]
+    assert dm.source.root == kitti_mini  # the kitti loader took the remaining keys
+    # A checkpoint written before data.priors holds them at the data config's top level.
+    old = {key: value for key, value in cfg.items() if key != "priors"}
+    old.update(cfg["priors"])
+    dm = VODataModule(old)
+    assert dm.cfg["priors"] == cfg["priors"] and not {"k", "priors"} & set(dm.plugin_cfg)
+    assert dm.source.root == kitti_mini
+    with pytest.raises(ConfigError, match=r"sets both data.priors and \['k'\] at its top level"):
+        VODataModule({**cfg, "k": 1.0})
 
 
 @pytest.mark.parametrize("name", ["kitti", "tum", "synthetic", "video", "images"])

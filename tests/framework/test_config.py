@@ -134,7 +134,11 @@ def test_unknown_plugin_lists_choices(tmp_path: Path) -> None:
         (["data.batch_size=abc"], "data.batch_size='abc' is not an integer; set "
          "data.batch_size to an integer >= 1"),
         (["data.height=12.5"], "data.height=12.5 is not an integer"),
-        (["data.k=abc"], "data.k='abc' is not a number"),
+        (["data.priors.k=abc"], "data.priors.k='abc' is not a number"),
+        (["data.priors.theta_rot=-0.1"], "data.priors.theta_rot=-0.1: a memory threshold in "
+         "radians; set data.priors.theta_rot to a number >= 0"),
+        (["data.random_offset=1"], "data.random_offset=1 is not a boolean"),
+        (["data.train_windows.count=0"], "data.train_windows.count=0: windows per epoch"),
         (["data.augment.jitter_prob=2"], "data.augment.jitter_prob=2: a probability; set "
          "data.augment.jitter_prob to a number in [0, 1]"),
         (["data=tum", "data.root=/", "data.max_difference=0"], "data.max_difference=0: "
@@ -182,6 +186,89 @@ def test_eval_configs_skip_the_training_sections(tmp_path: Path) -> None:
     # vo.eval validates a checkpoint's config with another data config: no trainer/optim.
     plain = to_plain(compose_train([], tmp_path))
     validate({k: v for k, v in plain.items() if k not in ("trainer", "optim")})
+
+
+# The dataset's priors: one node that the loss and the memory policy read ------------------
+
+
+@pytest.mark.parametrize(
+    ("overrides", "priors"),
+    [
+        ([], (100.0, 0.005, 0.6)),  # synthetic street: KITTI's
+        (["data=kitti", "data.root=/"], (100.0, 0.005, 0.6)),
+        (["data=tum", "data.root=/"], (1.0, 0.01, 0.01)),
+        (["+experiment=ablation_bench", "bench=rooms"], (1.0, 0.01, 0.01)),
+        (["+experiment=ablation_bench", "bench=street"], (100.0, 0.005, 0.6)),
+        (
+            ["data.priors.k=7", "data.priors.theta_rot=0.2", "data.priors.theta_trans=3"],
+            (7, 0.2, 3),
+        ),
+        (["loss=geodesic", "data=tum", "data.root=/"], (1.0, 0.01, 0.01)),
+    ],
+)
+def test_loss_and_memory_read_the_data_priors(
+    overrides: list[str], priors: tuple[float, float, float], tmp_path: Path
+) -> None:
+    plain = to_plain(compose_train(overrides, tmp_path))
+    validate(plain)
+    data, model = plain["data"], plain["model"]
+    assert (data["priors"]["k"], data["priors"]["theta_rot"], data["priors"]["theta_trans"]) == (
+        priors
+    )
+    assert plain["loss"]["k"] == priors[0]
+    assert (model["memory"]["theta_rot"], model["memory"]["theta_trans"]) == priors[1:]
+
+
+def test_priors_are_no_argument_of_the_dataset_plugin(tmp_path: Path) -> None:
+    from vo.data.datamodule import VODataModule
+
+    plain = to_plain(compose_train(["data=tum", "data.root=/"], tmp_path))
+    module = VODataModule(plain["data"])
+    assert "priors" not in module.plugin_cfg and "k" not in module.plugin_cfg
+    assert module.plugin_cfg["name"] == "tum"
+
+
+@pytest.mark.parametrize("source", ["video", "images"])
+def test_a_source_without_ground_truth_cannot_train(source: str, tmp_path: Path) -> None:
+    # Before data.priors: "Interpolation key 'data.theta_rot' not found".
+    with pytest.raises(ConfigError) as err:
+        to_plain(compose_train([f"data={source}"], tmp_path))
+    assert str(err.value) == (
+        f"data={source} has no ground truth (data.priors: null), so it cannot be trained or "
+        f"validated on; evaluate a checkpoint on it: python -m vo.eval ckpt_path=CKPT "
+        f"data={source} data.path=..."
+    )
+    # Its data config alone (what vo.eval reads) resolves: no priors are needed there.
+    data = to_plain(compose_train([f"data={source}", "data.path=x"], tmp_path).data)
+    assert data["priors"] is None
+
+
+def test_a_data_config_without_priors_is_named(tmp_path: Path) -> None:
+    cfg = compose_train(["~data.priors"], tmp_path)
+    with pytest.raises(ConfigError, match=r"data=synthetic: the data config sets no data.priors"):
+        to_plain(cfg)
+    cfg = compose_train(["~data.priors.theta_trans"], tmp_path)
+    with pytest.raises(ConfigError, match=r"data.priors misses \['theta_trans'\]"):
+        to_plain(cfg)
+
+
+# Checks across fields (vo.checks) -----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["data.train_windows.count=8", "data.train_step=2"],
+        ["data.train_windows.count=8", "data.random_offset=true"],
+    ],
+)
+def test_train_windows_exclude_the_other_window_choices(
+    overrides: list[str], tmp_path: Path
+) -> None:
+    with pytest.raises(ConfigError, match=r"data.train_windows.count=8 draws the training windows"):
+        _check(overrides, tmp_path)
+    _check(overrides[:1], tmp_path)  # the count alone is valid
+    _check(overrides[1:], tmp_path)  # and so is the other choice alone
 
 
 def test_unset_values_are_all_named_with_what_to_pass(tmp_path: Path) -> None:

@@ -13,7 +13,11 @@ from omegaconf import OmegaConf
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
 DATA = {"theta_rot": 0.01, "theta_trans": 0.01, "seq_len": 5, "k": 100.0}
-"""The data keys the model and loss configs interpolate (TUM-like thresholds)."""
+"""The data values the model and loss configs interpolate (TUM-like thresholds); ``k``,
+``theta_rot`` and ``theta_trans`` are the dataset's priors (``data.priors.*``)."""
+
+PRIORS = ("k", "theta_rot", "theta_trans")
+"""Keys of `DATA` that live under ``data.priors``."""
 
 
 @functools.cache
@@ -25,7 +29,10 @@ def _compose_cached(config_name: str, overrides: tuple[str, ...]) -> dict[str, A
 
 def _compose(config_name: str, overrides: list[str], data: dict[str, Any]) -> dict[str, Any]:
     # Composition costs ~0.1 s; tests reuse configs, and get a private copy each time.
-    data_overrides = tuple(f"+data.{key}={value}" for key, value in sorted(data.items()))
+    data_overrides = tuple(
+        f"+data.{'priors.' if key in PRIORS else ''}{key}={value}"
+        for key, value in sorted(data.items())
+    )
     return copy.deepcopy(_compose_cached(config_name, (*overrides, *data_overrides)))
 
 

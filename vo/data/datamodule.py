@@ -71,7 +71,7 @@ MODULE_KEYS = frozenset(
         "std",
     }
 )
-"""Data-config keys this module reads; the others except `MODEL_KEYS` go to the plugin."""
+"""Data-config keys this module reads; the others except `PRIORS` go to the plugin."""
 
 OPTIONAL_KEYS: dict[str, Any] = {
     "train_windows": {"count": None, "min_gap": 1, "per_epoch": False},
@@ -79,8 +79,14 @@ OPTIONAL_KEYS: dict[str, Any] = {
 """Module keys added after checkpoints were written; a config without them (an older
 checkpoint's) means what it meant then (here: a window at every train_step-th frame)."""
 
-MODEL_KEYS = frozenset({"k", "theta_rot", "theta_trans"})
-"""Per-dataset values the loss and the memory policy read from the data config."""
+PRIORS = "priors"
+"""The data config's node of motion priors (``k``, ``theta_rot``, ``theta_trans``; null for a
+source without ground truth). The loss and memory configs read it by interpolation
+(``${data.priors.k}``); it describes the data to them and is no argument of the plugin."""
+
+LEGACY_PRIORS = ("k", "theta_rot", "theta_trans")
+"""Where data configs written before `PRIORS` (older checkpoints') held the priors: at the
+top level. `VODataModule` moves them into ``priors``, so such a config means what it meant."""
 
 _STAGE_SPLITS = {
     "fit": ("train", "val"),
@@ -173,17 +179,30 @@ def _triple(cfg: Mapping[str, Any], key: str, positive: bool) -> tuple[float, fl
     return tuple(float(v) for v in value)  # type: ignore[return-value]
 
 
+def _with_priors_node(cfg: dict[str, Any]) -> dict[str, Any]:
+    """``cfg`` with `LEGACY_PRIORS` keys (an older checkpoint's data config) moved to `PRIORS`."""
+    legacy = {key: cfg.pop(key) for key in LEGACY_PRIORS if key in cfg}
+    if legacy and cfg.get(PRIORS) is not None:
+        raise ConfigError(
+            f"the data config sets both data.{PRIORS} and {sorted(legacy)} at its top level; "
+            f"expected the priors in data.{PRIORS} only (see conf/data/kitti.yaml)"
+        )
+    if legacy:
+        cfg[PRIORS] = legacy
+    return cfg
+
+
 class VODataModule(L.LightningDataModule):
     """Data of one dataset config (``conf/data/<name>.yaml``).
 
     Args:
         data_cfg: the data config: ``name`` (dataset plugin), the keys in `MODULE_KEYS`,
-            the plugin's own keys (``root``, ``camera``, ...) and `MODEL_KEYS`.
+            the plugin's own keys (``root``, ``camera``, ...) and `PRIORS`.
     """
 
     def __init__(self, data_cfg: Mapping[str, Any]) -> None:
         super().__init__()
-        cfg = _plain(data_cfg)
+        cfg = _with_priors_node(_plain(data_cfg))
         if "name" not in cfg:
             raise ConfigError(f"the data config needs a 'name' key; got keys {sorted(cfg)}")
         missing = sorted(MODULE_KEYS - set(cfg))
@@ -213,7 +232,7 @@ class VODataModule(L.LightningDataModule):
             raise ConfigError(f"data.cache = {cache!r}; expected keys 'enabled' and 'dir'")
         self.cache_dir = Path(cache["dir"]) if _flag(cfg, "cache.enabled") else None
         self.train_windows = self._train_windows(cfg.get("train_windows"))
-        skip = MODULE_KEYS | MODEL_KEYS | set(OPTIONAL_KEYS)
+        skip = MODULE_KEYS | {PRIORS} | set(OPTIONAL_KEYS)
         self.plugin_cfg = {k: v for k, v in cfg.items() if k not in skip}
         self._source: SequenceSource | None = None
         self._sequences: dict[str, list[ImageSequence]] = {}
@@ -234,13 +253,8 @@ class VODataModule(L.LightningDataModule):
         count = _integer(value, "count", 1, "data.train_windows.")
         min_gap = _integer(value, "min_gap", 1, "data.train_windows.")
         per_epoch = _flag(value, "per_epoch", "data.train_windows.")
-        if self.train_step != 1 or self.random_offset:
-            raise ConfigError(
-                f"data.train_windows.count={count} draws the training windows at random; it "
-                f"cannot be combined with data.train_step={self.train_step} or "
-                f"data.random_offset={self.random_offset} (expected 1 and false), which "
-                "choose them another way"
-            )
+        # With a count, train_step and random_offset are unused: vo.checks.train_windows_alone
+        # refuses a config that sets them too (vo.config.validate, before this is built).
         return {"count": count, "min_gap": min_gap, "per_epoch": per_epoch}
 
     # sequences -----------------------------------------------------------------------

@@ -1,0 +1,93 @@
+"""Checks that relate two or more config fields: the one place for them.
+
+`vo.config.validate` runs `CHECKS` on a resolved config after every field's own type and
+range (`vo.config.FIELDS`), so a check here may rely on the types of the values it compares.
+Plugins and the data module check only their own arguments (a memory policy its slots, the
+data module each data key by itself); a rule that needs two fields, of one config group or
+of two, is a function here, listed in `CHECKS`. This module imports no torch, so a bad
+combination stops a run before anything is built.
+
+`training_priors` runs in `vo.config.to_plain` instead, before interpolations are resolved:
+the loss and memory configs read ``data.priors`` by interpolation, and a data config without
+priors would otherwise stop there with OmegaConf's "Interpolation key not found". (A resolved
+config cannot tell a training from an evaluation: `vo.eval` validates the checkpoint's
+config, ``trainer`` included, with the data config it evaluates on, a video's too.)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from vo.errors import ConfigError
+
+PRIOR_KEYS = ("k", "theta_rot", "theta_trans")
+"""The dataset's motion priors in ``data.priors``: the loss's rotation weight ``k`` and the
+parallax memory thresholds (rad, m), read by ``conf/loss/*.yaml`` and
+``conf/model/memory/parallax.yaml`` by interpolation (``${data.priors.k}``)."""
+
+
+def training_priors(cfg: Mapping[str, Any]) -> None:
+    """A training's data config states the dataset's priors (``data.priors``).
+
+    Relates ``trainer`` (present in a composed config: it trains) with ``data.priors``: a
+    mapping of `PRIOR_KEYS` for a dataset with ground truth, ``null`` for a source without
+    it (a video, your own images), which can then only be evaluated. Reads no interpolated
+    value: `vo.config.to_plain` runs it on the composed config before resolving it.
+    """
+    data = cfg.get("data")
+    if "trainer" not in cfg or not isinstance(data, Mapping) or "name" not in data:
+        return
+    name = data["name"]
+    if "priors" not in data:
+        raise ConfigError(
+            f"data={name}: the data config sets no data.priors; expected the dataset's "
+            f"{', '.join(PRIOR_KEYS)} (the loss's rotation weight and the memory thresholds in "
+            "rad and m; conf/data/kitti.yaml shows them), or priors: null for a source "
+            "without ground truth"
+        )
+    if data["priors"] is None:
+        raise ConfigError(
+            f"data={name} has no ground truth (data.priors: null), so it cannot be trained "
+            f"or validated on; evaluate a checkpoint on it: python -m vo.eval "
+            f"ckpt_path=CKPT data={name} data.path=..."
+        )
+    missing = [key for key in PRIOR_KEYS if key not in data["priors"]]
+    if missing:
+        raise ConfigError(
+            f"data.priors misses {missing}; expected {', '.join(PRIOR_KEYS)} "
+            "(conf/data/kitti.yaml shows them)"
+        )
+
+
+def train_windows_alone(cfg: Mapping[str, Any]) -> None:
+    """``data.train_windows.count`` draws the training windows: no other way may be set.
+
+    Relates ``data.train_windows.count`` with ``data.train_step`` and
+    ``data.random_offset``, which choose the windows another way (a start every
+    ``train_step`` frames, drawn anew within the step). A data config without
+    ``train_windows`` (an older checkpoint's) draws none at random.
+    """
+    data = cfg.get("data")
+    windows = data.get("train_windows") if isinstance(data, Mapping) else None
+    count = windows.get("count") if isinstance(windows, Mapping) else None
+    if count is None:
+        return
+    step, offset = data.get("train_step", 1), data.get("random_offset", False)
+    if step != 1 or offset:
+        raise ConfigError(
+            f"data.train_windows.count={count} draws the training windows at random; it "
+            f"cannot be combined with data.train_step={step} or data.random_offset={offset} "
+            "(expected 1 and false), which choose them another way"
+        )
+
+
+CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (train_windows_alone,)
+"""The cross-field checks `vo.config.validate` runs on a resolved config, in order; each
+raises `ConfigError` (`training_priors` runs in `vo.config.to_plain`, see above)."""
+
+
+def check_fields_together(cfg: Mapping[str, Any]) -> None:
+    """Run `CHECKS` on a resolved config whose fields have their types (`vo.config.FIELDS`)."""
+    for check in CHECKS:
+        check(cfg)
