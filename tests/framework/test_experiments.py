@@ -290,6 +290,36 @@ def test_ablation_experiment_is_its_suite_variant(variant: str, tmp_path: Path) 
     assert alone.model == swept.model and alone.variant == swept.variant == variant
 
 
+SINGLE_VARIANT = {  # experiment: the variant it selects, and nothing else
+    "full": "full",
+    "ablation_tracking": "tracking",
+    "ablation_temp": "temp",
+    "ablation_spat": "spat",
+    "ablation_deepvo": "deepvo",
+}
+
+
+def test_single_variant_experiments_only_select_their_variant() -> None:
+    # conf/variant/ says what each model variant is; an experiment file does not repeat it.
+    for name, variant in SINGLE_VARIANT.items():
+        text = yaml.safe_load((REPO / "conf" / "experiment" / f"{name}.yaml").read_text())
+        assert text == {"defaults": [{"override /variant": variant}], "experiment": name}
+    assert set(SINGLE_VARIANT.values()) <= {p.stem for p in (REPO / "conf/variant").glob("*.yaml")}
+
+
+@pytest.mark.parametrize(("experiment", "variant"), list(SINGLE_VARIANT.items()))
+def test_ablation_experiment_composes_as_its_variant(
+    experiment: str, variant: str, tmp_path: Path
+) -> None:
+    # python -m vo.train +experiment=ablation_spat is python -m vo.train variant=spat, named.
+    alone = to_plain(compose_train([f"+experiment={experiment}"], tmp_path))
+    chosen = to_plain(compose_train([f"variant={variant}"], tmp_path))
+    assert (alone["model"], alone["loss"]) == (chosen["model"], chosen["loss"])
+    assert alone["variant"] == chosen["variant"] == variant
+    assert (alone.pop("experiment"), chosen.pop("experiment")) == (experiment, "default")
+    assert alone == chosen  # and nothing else differs
+
+
 def _hydra_config(overrides: list[str]):
     with initialize_config_module(config_module="vo.conf", version_base="1.3"):
         return compose("train", overrides=overrides, return_hydra_config=True).hydra
