@@ -12,7 +12,8 @@ which 3-parameter rotation it uses):
     L_global = sum_{i=1..t} 1/i (|p^_{0,i} - p_{0,i}| + k |phi^_{0,i} - phi_{0,i}|)
 
 with Euclidean norms, ``k`` weighting rotation against translation (100 on KITTI, 1 on
-TUM) and the total their sum. The batch is reduced by the mean over its windows.
+TUM: a prior of the dataset, ``data.priors.k``, which the loss configs read) and the total
+their sum. The batch is reduced by the mean over its windows.
 
 Without a refiner (memory ``none``: the tracking-only ablation, DeepVO) the network's
 absolute poses are its integrated relative poses, and whether ``L_global`` applies to them

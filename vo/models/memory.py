@@ -199,8 +199,9 @@ class ParallaxPolicy(MemoryPolicy):
     """Store when the motion since the last stored slot is large enough (the paper's rule).
 
     Args:
-        theta_rot: rotation threshold (rad) on the angle of ``R_last^T R_now``.
-        theta_trans: translation threshold (m) on ``|t_now - t_last|``.
+        theta_rot: rotation threshold (rad) on the angle of ``R_last^T R_now`` (in the
+            configs, the dataset's prior ``data.priors.theta_rot``).
+        theta_trans: translation threshold (m) on ``|t_now - t_last|`` (``data.priors``).
         slots: buffer size ``N``.
         mode: ``any`` (either threshold reached) or ``all`` (both).
         scope: ``window`` or ``causal`` (`MemoryPolicy`).
