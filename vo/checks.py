@@ -1,7 +1,8 @@
 """Checks that relate two or more config fields: the one place for them.
 
 `vo.config.validate` runs `CHECKS` on a resolved config after every field's own type and
-range (`vo.config.FIELDS`), so a check here may rely on the types of the values it compares.
+range (`vo.config.FIELDS`) and the plugin names, so a check here may rely on the types of the
+values it compares and on the plugins being registered ones.
 Plugins and the data module check only their own arguments (a memory policy its slots, the
 data module each data key by itself); a rule that needs two fields, of one config group or
 of two, is a function here, listed in `CHECKS`. This module imports no torch, so a bad
@@ -17,6 +18,7 @@ config, ``trainer`` included, with the data config it evaluates on, a video's to
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 from vo.errors import ConfigError
@@ -82,7 +84,25 @@ def train_windows_alone(cfg: Mapping[str, Any]) -> None:
         )
 
 
-CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (train_windows_alone,)
+def dataset_folder(cfg: Mapping[str, Any]) -> None:
+    """``data.root`` exists, for the datasets read from a folder.
+
+    Relates ``data.name`` with ``data.root``: the synthetic dataset generates its folder,
+    and the sources read from ``data.path`` (a video, your own images) have no ``root`` and
+    check their own path when built.
+    """
+    data = cfg["data"]
+    if data.get("name") == "synthetic" or ("path" in data and "root" not in data):
+        return
+    root = data.get("root")
+    if root is None or not Path(root).exists():
+        raise ConfigError(
+            f"data.root={root!r} does not exist: set data.root to the {data.get('name')} "
+            "dataset folder (README, 'Real datasets', shows the expected layout)"
+        )
+
+
+CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (dataset_folder, train_windows_alone)
 """The cross-field checks `vo.config.validate` runs on a resolved config, in order; each
 raises `ConfigError` (`training_priors` runs in `vo.config.to_plain`, see above)."""
 

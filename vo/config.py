@@ -7,7 +7,8 @@ once with a message that names the key, the value and what to change.
   warning on a CPU training at the paper's sizes).
 - `validate` runs every check of a resolved config: the types and ranges of the numeric
   fields of ``trainer``, ``optim`` and ``data`` (`FIELDS`), then the checks that relate
-  fields (`vo.checks.CHECKS`, the one place for them), plugin names and paths.
+  fields (`vo.checks.CHECKS`, the one place for them), plugin names and the encoder's
+  checkpoint path.
 """
 
 from __future__ import annotations
@@ -417,8 +418,9 @@ def validate(cfg: Mapping[str, Any]) -> None:
     """Raise `ConfigError` on the first invalid value of a resolved training/eval config.
 
     Types and ranges come first (`FIELDS`), so that a value of the wrong type is named
-    before anything compares it; then the fields of several forms, the checks that relate
-    fields (`vo.checks.CHECKS`), plugin names and paths.
+    before anything compares it; then the fields of several forms, the encoder checkpoint,
+    plugin names, and last the checks that relate fields (`vo.checks.CHECKS`: the dataset
+    folder, the training windows), which may then rely on the names being known.
     """
     for field in FIELDS:
         section = field.key.split(".", 1)[0]
@@ -438,7 +440,6 @@ def validate(cfg: Mapping[str, Any]) -> None:
             )
     if "trainer" in cfg:
         _check_trainer_unions(_get(cfg, "trainer"))
-    check_fields_together(cfg)
     _check_pretrained(cfg)
     for key, registry, group in _PLUGIN_KEYS:
         name = _get(cfg, key)
@@ -449,12 +450,4 @@ def validate(cfg: Mapping[str, Any]) -> None:
     policy = cfg.get("nonfinite_loss", "raise")
     if policy not in ("raise", "skip"):
         raise ConfigError(f"nonfinite_loss={policy!r}: expected 'raise' or 'skip'")
-    data = _get(cfg, "data")
-    root = data.get("root")
-    # Sources read from data.path (video, images) check their own path when built.
-    has_root = "root" in data or "path" not in data
-    if has_root and data.get("name") != "synthetic" and (root is None or not Path(root).exists()):
-        raise ConfigError(
-            f"data.root={root!r} does not exist: set data.root to the {_get(cfg, 'data.name')} "
-            "dataset folder (README, 'Real datasets', shows the expected layout)"
-        )
+    check_fields_together(cfg)
