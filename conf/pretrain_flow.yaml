@@ -14,7 +14,7 @@ task_name: pretrain_flow
 # Seed of the weights' init and the pair order; same seed + config = same checkpoint.
 seed: 0
 # The checkpoint written at the end (never overwritten: an existing file stops the run
-# before training). Next to it, <run dir>/results.json holds the held-out endpoint errors.
+# before training). <run dir>/results.json holds the held-out endpoint errors.
 out: ${paths.output_dir}/flownets.pth
 # The encoder to pretrain: must match the pose training's model.encoder.
 encoder:

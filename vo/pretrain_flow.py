@@ -131,11 +131,13 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
     """
     plain = to_plain(cfg)
     out = Path(plain["out"])
-    if out.exists():
-        raise ConfigError(
-            f"out={out} already exists; vo.pretrain_flow never overwrites a checkpoint: "
-            "choose another out=..."
-        )
+    run_results = Path(plain["paths"]["output_dir"]) / "results.json"
+    for existing, key in ((out, "out"), (run_results, "hydra.run.dir")):
+        if existing.exists():
+            raise ConfigError(
+                f"{existing} already exists; vo.pretrain_flow never overwrites a checkpoint or "
+                f"its results: choose another {key}=..."
+            )
     device = torch.device(plain["device"])
     bf16 = use_bf16(plain["precision"], device)
     torch.manual_seed(plain["seed"])
@@ -219,7 +221,7 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
     )
     ckpt = checkpoint(model, enc["batch_norm"], {"epe": scores["epe"], "config": plain})
     atomic_write(out, lambda handle: torch.save(ckpt, handle))
-    atomic_write_text(out.parent / "results.json", json.dumps(results, indent=2) + "\n")
+    atomic_write_text(run_results, json.dumps(results, indent=2) + "\n")
     log.info("wrote %s: load it with model.encoder.pretrained=%s", out, out)
     return results
 

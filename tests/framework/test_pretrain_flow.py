@@ -48,7 +48,9 @@ def test_pretraining_writes_a_checkpoint_the_pose_training_loads(tmp_path: Path)
     encoder = ENCODERS.build(cfg.model.encoder)
     torch.testing.assert_close(encoder.conv1[0].weight, ckpt["state_dict"]["conv1.0.weight"])
 
-    with pytest.raises(ConfigError, match=r"already exists; vo.pretrain_flow never overwrites"):
+    with pytest.raises(
+        ConfigError, match=r"already exists; vo.pretrain_flow never overwrites a checkpoint"
+    ):
         pretrain(compose_pretrain([*TINY_FLOW, "steps=1"], tmp_path))
 
 
