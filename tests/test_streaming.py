@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch
@@ -11,6 +13,7 @@ from vo.data.windows import evaluation_starts
 from vo.inference import windowed_trajectory
 from vo.models.memory import ParallaxPolicy
 from vo.models.network import BeyondTrackingNet, NetworkState, build_network
+from vo.module import window_poses
 from vo.streaming import StreamingVO, carry_over
 
 TINY = [
@@ -222,3 +225,15 @@ def test_window_scope_streaming_refines_earlier_views_with_later_frames() -> Non
         after = streamed(StreamingVO(net, T), changed)
         moved[scope] = np.abs(before[1] - after[1]).max()
     assert moved["window"] > 10 * ATOL and moved["causal"] == 0.0
+
+
+def test_bf16_pose_vectors_give_orthonormal_float64_window_poses() -> None:
+    # Under bf16 autocast the network's vectors are bf16; the poses written to trajectory
+    # files must still be rotations to float64 precision (the readers check to 1e-3).
+    torch.manual_seed(0)
+    vectors = (torch.randn(2, 4, 6) * torch.tensor([1, 1, 1, 0.5, 0.5, 0.5])).bfloat16()
+    poses = window_poses(SimpleNamespace(abs=vectors))
+    assert poses.dtype == torch.float64 and poses.shape == (2, 5, 4, 4)
+    rot = poses[..., :3, :3]
+    eye = torch.eye(3, dtype=torch.float64).expand_as(rot)
+    assert float((rot.transpose(-1, -2) @ rot - eye).abs().max()) < 1e-12

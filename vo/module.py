@@ -62,9 +62,11 @@ def window_poses(output: NetworkOutput) -> torch.Tensor:
         output: network output whose ``abs`` is ``(B, T-1, 6)``.
 
     Returns:
-        ``(B, T, 4, 4)`` camera-to-window-start poses.
+        ``(B, T, 4, 4)`` float64 camera-to-window-start poses.
     """
-    poses = vec_to_pose(output.abs)
+    # In float64: under bf16 autocast the vectors are bf16, and rotations built in bf16 are
+    # orthonormal only to about 1e-3 (the pose files' readers refuse that).
+    poses = vec_to_pose(output.abs.double())
     eye = torch.eye(4, dtype=poses.dtype, device=poses.device).expand(poses.shape[0], 1, 4, 4)
     return torch.cat([eye, poses], dim=1)
 

@@ -153,7 +153,7 @@ class StreamingVO:
 
     def _place(self, abs_vec: Tensor) -> np.ndarray:
         """``(K, 6)`` poses in the window's reference frame -> ``(K, 4, 4)`` in the stream's."""
-        return self._anchor @ vec_to_pose(abs_vec).double().cpu().numpy()
+        return self._anchor @ vec_to_pose(abs_vec.double()).cpu().numpy()
 
     @torch.no_grad()
     def push(self, image: Tensor) -> np.ndarray:
