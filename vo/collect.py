@@ -66,7 +66,7 @@ import yaml
 from matplotlib.figure import Figure
 from scipy import stats as scipy_stats
 
-from vo.errors import ConfigError, DataError, VOError
+from vo.errors import ConfigError, DataError, VOError, report_error
 from vo.files import atomic_write_text
 from vo.plots import PLANES, new_figure, plot_trajectory, read_plane, save_figure
 from vo.posefile import read_kitti_poses
@@ -916,7 +916,7 @@ def collect(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``tools/collect_results.py`` command line; returns the exit status."""
+    """``vo-collect`` (``tools/collect_results.py``) command line; returns the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", type=Path, help="multirun or run folders")
     parser.add_argument("--out", type=Path, default=None, help="output folder")
@@ -939,8 +939,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         runs, stats = collect(args.folders, out, args.mean_over, args.reference)
     except VOError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return report_error(err)
     for warning in stats.warnings if stats is not None else []:
         print(f"warning: {warning}", file=sys.stderr)
     for job in incomplete_jobs(args.folders):

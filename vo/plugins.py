@@ -1,4 +1,4 @@
-"""``python -m vo.plugins``: print every registry and its plugins with their descriptions."""
+"""``vo-plugins`` (``python -m vo.plugins``): print the plugins of every config group."""
 
 from __future__ import annotations
 
@@ -14,5 +14,11 @@ def describe() -> str:
     return "\n".join(lines)
 
 
-if __name__ == "__main__":
+def main() -> int:
+    """Print `describe`; returns the exit status."""
     print(describe())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,8 +1,8 @@
-"""``tools/check_dataset.py`` on the real snippets, written layouts and broken copies."""
+"""``vo-check-dataset`` (`vo.check_dataset`) on the real snippets, written layouts and broken
+copies."""
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -10,12 +10,9 @@ from pathlib import Path
 import pytest
 
 from tests.data.layouts import write_kitti, write_tum
+from vo import check_dataset
 
 TOOL = Path(__file__).resolve().parents[2] / "tools" / "check_dataset.py"
-_spec = importlib.util.spec_from_file_location("check_dataset", TOOL)
-assert _spec is not None and _spec.loader is not None
-check_dataset = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(check_dataset)
 
 
 def _lines(capsys: pytest.CaptureFixture[str]) -> list[list[str]]:
@@ -40,11 +37,17 @@ def test_real_tum(tum_mini: Path, capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_written_layouts_and_inference_only(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture
 ) -> None:
     write_kitti(tmp_path / "k", "00", frames=5, camera="image_2")
     write_kitti(tmp_path / "k", "11", frames=4, camera="image_2", poses=False)
-    assert check_dataset.main(["kitti", str(tmp_path / "k")]) == 0
+    with caplog.at_level("INFO", logger="vo.check_dataset"):
+        assert check_dataset.main(["kitti", str(tmp_path / "k")]) == 0
+    # Progress per sequence as it is checked, with its frame count.
+    assert [r.getMessage() for r in caplog.records if r.name == "vo.check_dataset"] == [
+        "sequence 00 (1/2) image_2: 5 frames checked",
+        "sequence 11 (2/2) image_2: 4 frames checked",
+    ]
     out = _lines(capsys)
     assert out[1][:4] == ["00", "image_2", "5", "5"]
     assert out[2][:4] == ["11", "image_2", "4", "-"] and "inference" in " ".join(out[2])
