@@ -54,10 +54,10 @@ step_size: 800
 # L2 weight decay (FlowNetPytorch's 4e-4).
 weight_decay: 4.0e-4
 # bf16-auto: bf16 autocast on a CPU with AMX-bf16/AVX512-BF16 or on CUDA, else float32;
-# 32-true: float32.
+# bf16-mixed: bf16 autocast; 32-true: float32.
 precision: bf16-auto
-# cpu or cuda.
-device: cpu
+# auto (CUDA when available), cpu, cuda or cuda:N.
+device: auto
 # DataLoader worker processes (0 loads in the training process).
 num_workers: 1
 # Steps between progress lines in the log.

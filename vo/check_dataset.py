@@ -7,7 +7,7 @@
 
 Every sequence is read with the loaders training uses, and every image is decoded (with
 --no-decode only each file's header is read, as training's set-up check does: size,
-channels, truncation). The first problem ends the check with exit status 1 and a message
+channels, truncation). The first problem ends the check with exit status 2 and a message
 naming the file, the line or value, and what was expected. Each sequence is logged as it
 is done (with its frame count), since decoding a whole KITTI sequence takes a while.
 """

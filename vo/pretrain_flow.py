@@ -28,10 +28,11 @@ import torch
 from omegaconf import DictConfig
 from torch.utils.data import DataLoader
 
-from vo.config import CPU_BF16_FLAGS, PRECISION_AUTO, cpu_bf16_flags, to_plain
+from vo.config import PRECISION_AUTO, select_precision, to_plain
 from vo.data.flow import FlowPairs, ensure_flow_set, flow_batch
 from vo.errors import ConfigError, reports_errors
 from vo.files import atomic_write, atomic_write_text
+from vo.inference import resolve_device
 from vo.models.flow_decoder import DIV_FLOW, FlowNetS, endpoint_error, multiscale_epe
 
 log = logging.getLogger(__name__)
@@ -40,21 +41,14 @@ PRECISIONS = (PRECISION_AUTO, "bf16-mixed", "32-true")
 
 
 def use_bf16(precision: str, device: torch.device) -> bool:
-    """Whether to train under bf16 autocast: ``bf16-auto`` picks it on CUDA and on a CPU
-    with `vo.config.CPU_BF16_FLAGS` (where bf16 matmuls are native, not emulated)."""
+    """Whether to train under bf16 autocast: ``bf16-auto`` decides as the pose training's
+    `vo.config.select_precision` does (bf16 on CUDA and on a CPU with native bf16)."""
     if precision not in PRECISIONS:
         raise ConfigError(f"precision={precision!r}; expected one of {list(PRECISIONS)}")
-    if precision != PRECISION_AUTO:
-        return precision == "bf16-mixed"
-    if device.type == "cuda":
-        return True
-    flags = cpu_bf16_flags()
-    log.info(
-        "precision=%s: %s",
-        PRECISION_AUTO,
-        f"bf16 ({flags})" if flags else f"float32 (the CPU has none of {list(CPU_BF16_FLAGS)})",
-    )
-    return bool(flags)
+    if precision == PRECISION_AUTO:
+        precision, why = select_precision({"accelerator": device.type.replace("cuda", "gpu")})
+        log.info("precision=%s: %s (%s)", PRECISION_AUTO, precision, why)
+    return precision == "bf16-mixed"
 
 
 def split_scenes(names: list[str], held_out: int) -> tuple[list[str], list[str]]:
@@ -138,7 +132,7 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
                 f"{existing} already exists; vo.pretrain_flow never overwrites a checkpoint or "
                 f"its results: choose another {key}=..."
             )
-    device = torch.device(plain["device"])
+    device = resolve_device(plain["device"])
     bf16 = use_bf16(plain["precision"], device)
     torch.manual_seed(plain["seed"])
     fs = plain["flow_set"]

@@ -2,11 +2,14 @@
 # The ablation benchmark (issue: an ablation that can resolve an ordering): the paper's four
 # variants plus the full model with causal memory scope and a DeepVO-style baseline, on the
 # synthetic street set and the room set (conf/bench/), three seeds each: 6 x 2 x 3 = 36 runs.
-# Images are 64x192 and runs 800 steps, aimed at about 90 minutes on a 2-core CPU: an
-# estimate (about 2.5 min a run from the default's step time), not a measured benchmark run;
-# its one probe ran beside other jobs (README, "Ablation benchmark").
-#   python -m vo.train -m +experiment=ablation_bench
+# Images are 64x192, every third frame, runs 1000 steps from an encoder pretrained on
+# rendered optical flow (the paper pretrains on FlyingChairs), which is required:
+#   python -m vo.pretrain_flow flow_set.height=64 flow_set.width=192 flow_set.scenes=10 \
+#       steps=3000 step_size=1200 batch_size=16 out=<flownets.pth>
+#   python -m vo.train -m +experiment=ablation_bench model.encoder.pretrained=<flownets.pth>
 #   python tools/collect_results.py <the multirun folder> --mean-over seed
+# These settings were chosen on generator seed 1's sets (data.seed=1: other scenes); the
+# benchmark reports on seed 0's held-out sequences (README, "Ablation benchmark").
 # One set or other seeds: add `bench=street` or `seed=4,5,6` (a command-line sweep replaces
 # the one below).
 defaults:
@@ -19,13 +22,23 @@ data:
   height: 64
   width: 192
   seq_len: 5
+  # Every third frame: at 192 px wide a street frame turns the view by about 0.8 px and a
+  # turn was not learned from consecutive frames (yaw correlation 0.27 after 800 steps);
+  # three frames apart it is (0.74). A pair then moves the image about half as much as a
+  # KITTI pair at 1241 px (streets, 10 Hz), and about as much as a TUM pair at 640 px
+  # (rooms, 30 Hz).
+  stride: 3
+model:
+  encoder:
+    # Required: a FlowNetS checkpoint of this width from vo.pretrain_flow (see above).
+    pretrained: ???
 trainer:
-  max_steps: 800
+  max_steps: 1000
   # One validation, at the end (its numbers are the run's results.json).
-  val_check_interval: 800
+  val_check_interval: 1000
 callbacks:
   checkpoint:
-    every_n_train_steps: 400
+    every_n_train_steps: 500
 hydra:
   sweeper:
     params:
