@@ -31,6 +31,10 @@ streaming: false
 format: auto
 # Umeyama alignment for ATE: se3 (metric-scale estimates), sim3 (monocular scale), scale, none.
 ate_align: se3
+# Pair distance of the translational RPE per second (s): the RMSE of the position error over
+# frame pairs this far apart, per second of the pair (m/s), the paper's Table 3 metric on
+# TUM, as validation's val/rpe_trans (train.yaml val.rpe_seconds). null skips it.
+rpe_seconds: 1.0
 # Windows per forward pass of the windowed evaluation.
 batch_size: 4
 # cpu, cuda, cuda:N, or auto (cuda when available).

@@ -113,3 +113,17 @@ def test_summary_rows_and_sequence_means() -> None:
     assert sequence_mean(results, "x") is None  # c has none: Table 1's Avg is "–"
     assert sequence_mean(results, "x", skip_missing=True) == 1.5
     assert sequence_mean({"a": {"x": float("nan")}}, "x", skip_missing=True) is None
+
+
+def test_metrics_json_holds_the_rpe_per_second_when_scored_with_times() -> None:
+    # A straight drive at 1 m/s estimated 10% too fast: every pair one second apart is off
+    # by 0.1 m, so the RPE per second is 0.1 m/s (the paper's Table 3 metric).
+    n = 41
+    stamps = np.arange(n) / 10.0
+    gt = np.tile(np.eye(4), (n, 1, 1))
+    gt[:, 2, 3] = stamps
+    est = gt.copy()
+    est[:, 2, 3] *= 1.1
+    record = numbers(score_sequence(gt, est, "none", stamps, 1.0))
+    assert record["rpe_trans_per_second_rmse"] == pytest.approx(0.1)
+    assert "rpe_trans_per_second_rmse" not in numbers(score_sequence(gt, est, "none"))

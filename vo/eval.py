@@ -112,6 +112,11 @@ def _eval_settings(plain: Mapping[str, Any]) -> None:
     size = plain["batch_size"]
     if not isinstance(size, int) or isinstance(size, bool) or size < 1:
         raise ConfigError(f"batch_size={size!r}: expected a positive number of windows")
+    seconds = plain["rpe_seconds"]
+    if seconds is not None and (
+        not isinstance(seconds, int | float) or isinstance(seconds, bool) or seconds <= 0
+    ):
+        raise ConfigError(f"rpe_seconds={seconds!r}: expected a positive number of seconds or null")
     for key in ("carry_state", "streaming", "plots", "progress"):
         if not isinstance(plain[key], bool):
             raise ConfigError(f"{key}={plain[key]!r}: expected true or false")
@@ -165,7 +170,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         gt = seq.poses[frame_idx]
         est = gt[0] @ est  # start on the ground truth, so that files and plots overlay
         per_seq[name], score = write_scored(
-            run_dir, name, fmt, plane, stamps, gt, est, align, plots
+            run_dir, name, fmt, plane, stamps, gt, est, align, plots, plain["rpe_seconds"]
         )
         scored[name] = (gt, score)
     metrics: dict[str, Any] = {

@@ -45,6 +45,7 @@ def write_scored(
     est: np.ndarray,
     align: str,
     plots: bool,
+    rpe_seconds: float | None = None,
 ) -> tuple[dict[str, Any], SequenceScore]:
     """Score one sequence (`vo.scoring.score_sequence`) and write its files and plots.
 
@@ -53,6 +54,7 @@ def write_scored(
         name: the sequence; fmt: ``kitti`` or ``tum``; plane: the top view's plane.
         stamps: ``(N,)`` seconds; gt, est: ``(N, 4, 4)`` poses of the same frames.
         align: the ATE alignment; plots: whether to draw the figures.
+        rpe_seconds: also score the RPE per second over pairs this far apart (None: not).
 
     Returns:
         The sequence's ``metrics.json`` entry (`vo.scoring.numbers`, with ``drift_plots``
@@ -60,7 +62,7 @@ def write_scored(
     """
     write_trajectory(run_dir / f"trajectories/{name}.txt", fmt, Trajectory(est, stamps))
     write_trajectory(run_dir / f"trajectories/{name}_gt.txt", fmt, Trajectory(gt, stamps))
-    score = score_sequence(gt, est, align)
+    score = score_sequence(gt, est, align, stamps, rpe_seconds, name=f"sequence {name}")
     record = numbers(score)
     if plots:
         figure = plot_trajectory(gt, est, plane=plane, title=name)

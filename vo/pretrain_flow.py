@@ -29,7 +29,8 @@ from omegaconf import DictConfig
 from torch.utils.data import DataLoader
 
 from vo.config import PRECISION_AUTO, select_precision, to_plain
-from vo.data.flow import FlowPairs, ensure_flow_set, flow_batch
+from vo.data.flow import WRITER, FlowPairs, ensure_flow_set, flow_batch
+from vo.data.synthetic.dataset import read_manifest
 from vo.errors import ConfigError, reports_errors
 from vo.files import atomic_write, atomic_write_text
 from vo.inference import resolve_device
@@ -139,7 +140,7 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
     root = ensure_flow_set(
         fs["root"], fs["layouts"], fs["scenes"], fs["frames"], fs["seed"], fs["height"], fs["width"]
     )
-    names = json.loads((root / "manifest.json").read_text())["names"]
+    names = read_manifest(root, WRITER)["names"]
     train_names, held_names = split_scenes(names, fs["held_out"])
     train_pairs = FlowPairs(root, train_names, plain["max_gap"])
     held_pairs = FlowPairs(root, held_names, plain["max_gap"])

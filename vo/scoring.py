@@ -240,7 +240,8 @@ def finite(value: float) -> float | None:
 
 def numbers(score: SequenceScore | PooledScore) -> dict[str, Any]:
     """The JSON-ready numbers ``metrics.json`` holds (t_rel %, r_rel deg/100 m, metres, RPE
-    rotation in degrees): a sequence's, with its path length and ATE scale, or pooled."""
+    rotation in degrees, RPE per second in m/s when scored): a sequence's, with its path
+    length and ATE scale, or pooled."""
     if isinstance(score, SequenceScore):
         head: dict[str, Any] = {"frames": score.frames, "path_length_m": score.path_length}
         absolute, trans, rot = score.ate.stats, score.rpe.trans, score.rpe.rot
@@ -259,6 +260,8 @@ def numbers(score: SequenceScore | PooledScore) -> dict[str, Any]:
         "rpe_trans_rmse": trans.rmse,
         "rpe_rot_rmse_deg": rot.rmse,
     }
+    if score.speed is not None:
+        out["rpe_trans_per_second_rmse"] = score.speed.rmse
     if isinstance(score, SequenceScore):
         out["ate_scale"] = score.ate.scale
     return out

@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from vo.data.flow import FlowPairs, ensure_flow_set, flow_batch, rigid_flow
 from vo.data.synthetic import sequence_scene
+from vo.data.synthetic.dataset import MANIFEST
 from vo.errors import ConfigError, DataError
 
 F, CX, CY = 100.0, 20.0, 10.0
@@ -100,13 +101,13 @@ def test_the_flow_warps_a_rendered_view_onto_the_other(layout: str) -> None:
 def test_a_flow_set_renders_once_and_serves_both_directions(tmp_path: Path) -> None:
     root = tmp_path / "flow"
     ensure_flow_set(root, ["kitti", "tum"], scenes=2, frames=4, seed=7, height=32, width=96)
-    manifest = json.loads((root / "manifest.json").read_text())
+    manifest = json.loads((root / MANIFEST).read_text())
     assert manifest["names"] == ["kitti_00", "kitti_01", "tum_00", "tum_01"]
     assert np.load(root / "kitti_00" / "images.npy").shape == (4, 32, 96, 3)
     assert np.load(root / "tum_01" / "depth.npy").shape == (4, 32, 96)
-    stamp = (root / "manifest.json").stat().st_mtime_ns
+    stamp = (root / MANIFEST).stat().st_mtime_ns
     ensure_flow_set(root, ["kitti", "tum"], scenes=2, frames=4, seed=7, height=32, width=96)
-    assert (root / "manifest.json").stat().st_mtime_ns == stamp  # reused, not rendered again
+    assert (root / MANIFEST).stat().st_mtime_ns == stamp  # reused, not rendered again
 
     pairs = FlowPairs(root, ["kitti_00", "tum_01"], max_gap=2)
     # Per scene: gaps 1 and 2 give 3 + 2 first frames, each in both directions.

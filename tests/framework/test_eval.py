@@ -29,7 +29,7 @@ from tests.framework.untrained import save_untrained
 from vo.errors import ConfigError
 from vo.eval import data_overrides, eval_data_config
 from vo.inference import resolve_device
-from vo.metrics import kitti_drift
+from vo.metrics import kitti_drift, rpe
 from vo.posefile import read_kitti_poses, read_trajectory
 
 
@@ -163,6 +163,11 @@ def test_a_synthetic_set_with_100_m_segments_gets_every_output(
     assert seq["r_rel"] == pytest.approx(drift.r_rel, rel=1e-4)
     assert seq["ate_rmse"] == pytest.approx(evo_ape_rmse(gt_path, est_path, "kitti"), rel=1e-6)
     assert metrics["pooled"]["t_rel"] == pytest.approx(seq["t_rel"], rel=1e-6)
+    # The RPE per second (m/s, pairs 1 s apart: 10 frames at 10 Hz), as validation scores it.
+    per_second = rpe(gt, est, delta=10, delta_unit="frames").trans_errors / 1.0
+    expected = float(np.sqrt(np.mean(per_second**2)))
+    assert seq["rpe_trans_per_second_rmse"] == pytest.approx(expected, rel=1e-5)
+    assert metrics["pooled"]["rpe_trans_per_second_rmse"] == pytest.approx(expected, rel=1e-5)
     table = (out / "table.md").read_text()
     assert table.startswith("| Method | 01 t_rel | 01 r_rel | Avg t_rel | Avg r_rel |")
     assert f"| Ours | {seq['t_rel']:.2f} | {seq['r_rel']:.2f} |" in table

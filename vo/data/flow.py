@@ -11,7 +11,7 @@ seed: the scenes are not those of the pose datasets (a dataset's sequence ``i`` 
 ``SeedSequence([seed, layout, i])``; `DEFAULT_SEED` differs from theirs), so pretraining
 never sees a held-out sequence. Layout of a flow set::
 
-    root/manifest.json                 parameters and the scene list (written last)
+    root/synthetic_manifest.json       parameters and the scene list (written last)
     root/<layout>_<i>/images.npy       (F, H, W, 3) uint8 RGB
     root/<layout>_<i>/depth.npy        (F, H, W) float32 camera z in metres (inf: sky)
     root/<layout>_<i>/poses.npy        (F, 4, 4) float64 camera-to-world
@@ -41,6 +41,7 @@ from torch import Tensor
 from torch.utils.data import Dataset
 
 from vo.data.synthetic import KITTI_RATE, LAYOUTS, TUM_IMAGE_RATE, sequence_scene
+from vo.data.synthetic.dataset import MANIFEST, check_manifest, read_manifest
 from vo.errors import ConfigError, DataError
 
 log = logging.getLogger(__name__)
@@ -49,7 +50,8 @@ FLOW_VERSION = 1
 """Version of the flow-set layout; a set written by another version is regenerated
 elsewhere (the folder name holds it)."""
 
-MANIFEST = "manifest.json"
+WRITER = "vo.data.flow"
+"""Names this module in the manifest's messages."""
 
 DEFAULT_SEED = 1000
 """Generator seed of the flow sets: the pose datasets use small seeds (0 by default)."""
@@ -227,23 +229,7 @@ def ensure_flow_set(
 
 
 def _check_flow_manifest(root: Path, wanted: dict[str, Any]) -> None:
-    path = root / MANIFEST
-    if not path.is_file():
-        raise DataError(
-            path, f"missing: {root} exists but is not a flow set written by vo.data.flow"
-        )
-    found = json.loads(path.read_text())
-    diff = [
-        f"{key}: {found.get(key)!r} there, {value!r} requested"
-        for key, value in wanted.items()
-        if found.get(key) != value
-    ]
-    if diff:
-        raise DataError(
-            path,
-            f"{root} holds a flow set with other parameters (" + "; ".join(diff) + "); "
-            "refusing to reuse or overwrite it (delete the folder or choose another root)",
-        )
+    check_manifest(root, wanted, "flow set", WRITER)
 
 
 @dataclass(frozen=True)
@@ -273,7 +259,7 @@ class FlowPairs(Dataset):
 
     def __init__(self, root: str | Path, names: list[str], max_gap: int) -> None:
         root = Path(root)
-        present = json.loads((root / MANIFEST).read_text())["names"]
+        present = read_manifest(root, WRITER)["names"]
         unknown = [name for name in names if name not in present]
         if not names or unknown:
             raise DataError(

@@ -93,7 +93,7 @@ def test_ensure_dataset_generates_then_reuses(
 def test_ensure_dataset_refuses_foreign_folders(tmp_path: Path) -> None:
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("keep me")
-    with pytest.raises(DataError, match=r"not a dataset written by vo\.data\.synthetic"):
+    with pytest.raises(DataError, match=r"not a synthetic dataset written by vo\.data\.synthetic"):
         ensure_dataset(tmp_path / "mine", "kitti", 1, 2, 0, 16, 48)
     assert (tmp_path / "mine" / "notes.txt").read_text() == "keep me"
     (tmp_path / "empty").mkdir()

@@ -275,11 +275,11 @@ def ensure_dataset(
     return root
 
 
-def read_manifest(root: Path) -> dict[str, Any]:
-    """The manifest of the generated dataset in ``root``."""
+def read_manifest(root: Path, writer: str = "vo.data.synthetic") -> dict[str, Any]:
+    """The manifest of the generated folder in ``root`` (a dataset of ``writer``'s)."""
     path = Path(root) / MANIFEST
     if not path.is_file():
-        raise DataError(path, "file not found (expected a dataset written by vo.data.synthetic)")
+        raise DataError(path, f"file not found (expected a folder written by {writer})")
     try:
         meta = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as err:
@@ -319,14 +319,29 @@ def _is_dataset(root: Path) -> bool:
 
 
 def _check_manifest(root: Path, wanted: dict[str, Any]) -> None:
+    check_manifest(root, wanted, "synthetic dataset", "vo.data.synthetic")
+
+
+def check_manifest(root: Path, wanted: dict[str, Any], kind: str, writer: str) -> None:
+    """Refuse ``root`` unless its manifest holds exactly ``wanted``: a generated folder is
+    reused only with the parameters it was generated with, and never overwritten.
+
+    Args:
+        root: the folder; wanted: the manifest's expected entries.
+        kind: what the folder holds (``"synthetic dataset"``), for the message.
+        writer: the module that writes such folders, for the message.
+
+    Raises:
+        DataError: naming the manifest, and every entry that differs.
+    """
     path = root / MANIFEST
     if not path.is_file():
         raise DataError(
             path,
-            f"missing: {root} exists but is not a dataset written by vo.data.synthetic; "
+            f"missing: {root} exists but is not a {kind} written by {writer}; "
             "refusing to overwrite it (choose another folder or delete this one)",
         )
-    found = read_manifest(root)
+    found = read_manifest(root, writer)
     diff = [
         f"{key}: {found.get(key)!r} there, {value!r} requested"
         for key, value in wanted.items()
@@ -335,7 +350,7 @@ def _check_manifest(root: Path, wanted: dict[str, Any]) -> None:
     if diff:
         raise DataError(
             path,
-            f"{root} holds a synthetic dataset generated with other parameters ("
+            f"{root} holds a {kind} generated with other parameters ("
             + "; ".join(diff)
             + "); refusing to overwrite it (delete the folder or choose another root)",
         )
