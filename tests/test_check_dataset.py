@@ -9,10 +9,11 @@ from pathlib import Path
 
 import pytest
 
+from tests.commands import REPO
 from tests.data.layouts import write_kitti, write_tum
 from vo import check_dataset
 
-TOOL = Path(__file__).resolve().parents[2] / "tools" / "check_dataset.py"
+TOOL = REPO / "tools" / "check_dataset.py"
 
 
 def _lines(capsys: pytest.CaptureFixture[str]) -> list[list[str]]:
