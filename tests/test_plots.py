@@ -9,20 +9,24 @@ from matplotlib.image import imread
 from vo.data.kitti import KittiSource
 from vo.data.tum import TumSource
 from vo.data.video import ImageFolderSource, VideoSource
-from vo.errors import DataError
+from vo.errors import ConfigError, DataError
 from vo.metrics.baseline import constant_velocity_trajectory
 from vo.metrics.kitti import kitti_drift
 from vo.plots import (
     KMH_PER_MS,
     PLANES,
     drift_plot_status,
+    error_plot_name,
     plot_drift,
     plot_trajectory,
     read_plane,
     save_drift_plots,
     save_figure,
+    trajectory_figures,
     write_plane,
 )
+from vo.posefile import write_kitti_poses
+from vo.runs import Run
 
 
 @pytest.fixture(scope="module")
@@ -122,3 +126,48 @@ def test_drift_plots_are_written_where_a_bin_has_three_segments(drive, tmp_path)
     assert drift_plot_status(short, "length") == (
         "skipped: no segment of 100 m or more (the path is shorter)"
     )
+
+
+def _run_with_trajectories(folder, label, poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> Run:
+    """A run folder as vo.train leaves it: KITTI ``<seq>_gt.txt``, ``<seq>_est.txt``, plane."""
+    trajectories = folder / "trajectories"
+    trajectories.mkdir(parents=True)
+    for seq, (gt, est) in poses.items():
+        write_kitti_poses(trajectories / f"{seq}_gt.txt", gt)
+        write_kitti_poses(trajectories / f"{seq}_est.txt", est)
+    write_plane(trajectories, "xy")
+    return Run(folder, [], {}, label=label)
+
+
+def test_trajectory_figures_draw_every_run_over_the_ground_truth(drive, tmp_path) -> None:
+    gt, est = drive
+    est = est.copy()
+    est[:, 1, 3] = np.linspace(0.0, 5.0, len(est))  # climbs: y tells the planes apart
+    a = _run_with_trajectories(tmp_path / "a", "variant=full", {"10": (gt, est), "9": (gt, gt)})
+    b = _run_with_trajectories(tmp_path / "b", "variant=tracking", {"10": (gt, gt)})
+    figures = trajectory_figures([a, b])
+    assert list(figures) == ["9", "10"]  # natural order of the sequences
+    lines = figures["10"].axes[0].lines
+    assert [line.get_label() for line in lines] == [
+        "ground truth",
+        "variant=full",
+        "variant=tracking",
+        "start",
+    ]
+    # The plane recorded beside the trajectories (xy): the estimate's x and y (as written).
+    np.testing.assert_allclose(lines[1].get_ydata(), est[:, 1, 3], rtol=1e-6, atol=1e-9)
+    assert [line.get_label() for line in figures["9"].axes[0].lines][1:-1] == ["variant=full"]
+    xz = trajectory_figures([a], plane="xz")["10"].axes[0].lines[1]
+    np.testing.assert_allclose(xz.get_ydata(), est[:, 2, 3], rtol=1e-6, atol=1e-9)
+    with pytest.raises(ConfigError, match="plane='top'"):
+        trajectory_figures([a], plane="top")
+    (tmp_path / "a" / "trajectories" / "9_est.txt").unlink()
+    with pytest.raises(DataError, match=r"9_gt\.txt has no estimate"):
+        trajectory_figures([a])
+
+
+def test_error_plot_is_against_the_sequence_length_when_the_runs_differ_in_it(tmp_path) -> None:
+    runs = [Run(tmp_path, [], {}, {"data": {"seq_len": n}}) for n in (5, 7)]
+    assert error_plot_name(runs) == "error_vs_seq_len.png"
+    assert error_plot_name([runs[0], Run(tmp_path, [], {})]) == "error_by_run.png"
+    assert error_plot_name(runs[:1] * 2) == "error_by_run.png"

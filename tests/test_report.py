@@ -1,26 +1,37 @@
-"""The report tables: the paper's Table 1 and Table 3, the summary table, Markdown and CSV."""
+"""The report tables: the paper's Table 1 and Table 3, the summary table, Markdown and CSV,
+and a multirun's tables with their 95% confidence intervals over seeds (on the
+hand-computed multirun of ``tests/test_seedstats.py``)."""
 
 from __future__ import annotations
 
+import math
 import statistics
+from pathlib import Path
 
 import pytest
 
+from tests.framework.test_experiments import _write_run
+from tests.test_seedstats import columns, results, write_multirun
+from vo.collect import find_runs, label_runs, merge_runs
 from vo.report import (
     FAILED,
     MISSING,
     csv_table,
+    difference_sentence,
     kitti_table,
     markdown_table,
     number,
     results_table,
+    runs_markdown,
     sequence_line,
     summary_table,
     tum_display_name,
     tum_table,
     unscored_line,
 )
+from vo.runs import metrics_of
 from vo.scoring import sequence_mean
+from vo.seedstats import t_quantile
 
 SEQUENCES = ("03", "04", "05", "06", "07", "10")
 
@@ -217,3 +228,86 @@ def test_unscored_line_names_the_sequences_and_their_files() -> None:
         "Not scored (no ground truth; metrics need it): clip. Trajectories: a.txt, b.txt"
     )
     assert unscored_line({"07": per_seq["07"]}) is None
+
+
+# A multirun's tables (vo.report.multirun) ------------------------------------------------
+@pytest.fixture
+def multirun(tmp_path: Path) -> Path:
+    return write_multirun(tmp_path / "sweep")
+
+
+def test_markdown_says_which_differences_are_significant(multirun: Path) -> None:
+    runs, stats = columns(multirun)
+    text = runs_markdown(runs, stats)
+    assert text.startswith(runs_markdown(runs))  # the tables, then the section
+    lines = text.splitlines()
+    ci = [line for line in lines if line.startswith("95% CI")]
+    assert len(ci) == 3 * 3  # three columns x three metrics
+    assert (
+        "95% CI t_rel (%): variant=tracking is worse than variant=full by +12.000 t_rel points, "
+        "95% CI [7.697, 16.303] over 3 paired seeds: significant."
+    ) in lines
+    assert (
+        "95% CI t_rel (%): variant=temp minus variant=full is +0.333 t_rel points, 95% CI "
+        "[-2.535, 3.202] over 3 paired seeds: not significant (the interval includes 0)."
+    ) in lines
+    assert (
+        "95% CI t_rel (%): variant=spat is better than variant=full by -2.167 t_rel points, "
+        "95% CI [-2.884, -1.450] over 3 paired seeds: significant."
+    ) in lines
+    assert (
+        "95% CI r_rel (deg/100 m): variant=tracking is worse than variant=full by +1.200 "
+        "deg/100 m, 95% CI [0.770, 1.630] over 3 paired seeds: significant."
+    ) in lines
+    # Means with their intervals: full 12 ± 4.968; spat over its four runs.
+    assert "| variant=full | 3 | 12.000 [7.032, 16.968] | 1.200 [0.703, 1.697] |" in text
+    spat = statistics_of([8.0, 9.5, 12.0, 30.0])
+    assert f"| variant=spat | 4 | 14.875 [{spat[0]:.3f}, {spat[1]:.3f}]" in text
+    assert "Note: variant=spat: seed=4 has no run of variant=full" in text
+
+
+def statistics_of(values: list[float]) -> tuple[float, float]:
+    """The 95% interval by the formula, with scipy's t for n = 4 (checked against 3.182446)."""
+    n = len(values)
+    mean = sum(values) / n
+    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
+    assert t_quantile(n) == pytest.approx(3.182446, abs=1e-6)
+    half = 3.182446 * sd / math.sqrt(n)
+    return mean - half, mean + half
+
+
+def test_a_missing_default_reference_is_a_note(tmp_path: Path) -> None:
+    for job, (variant, seed) in enumerate([("temp", 1), ("temp", 2), ("spat", 1)]):
+        _write_run(tmp_path / str(job), [f"variant={variant}", f"seed={seed}"], results(1.0))
+    runs, stats = columns(tmp_path)
+    assert "Note: no column has variant=full" in runs_markdown(runs, stats)
+
+
+def test_without_merged_columns_there_is_no_interval_section(tmp_path: Path) -> None:
+    for job, variant in enumerate(["full", "temp"]):
+        _write_run(tmp_path / str(job), [f"variant={variant}"], results(1.0))
+    runs = merge_runs(find_runs([tmp_path]), ["seed"])
+    label_runs(runs)
+    assert "95% CI" not in runs_markdown(runs)
+
+
+def test_translational_rpe_is_tabulated_when_present(tmp_path: Path) -> None:
+    for job, (variant, seed, value) in enumerate(
+        [("full", 1, 10.0), ("full", 2, 12.0), ("tracking", 1, 20.0), ("tracking", 2, 25.0)]
+    ):
+        _write_run(
+            tmp_path / str(job), [f"variant={variant}", f"seed={seed}"], results(value, True)
+        )
+    runs, stats = columns(tmp_path)
+    assert list(metrics_of(runs)) == ["t_rel", "r_rel", "ate", "rpe_trans"]
+    text = runs_markdown(runs, stats)
+    assert "## RPE trans (m/s)" in text
+    line = difference_sentence(stats.comparisons[1], "rpe_trans", "RPE trans (m/s)")
+    # Differences 0.10 and 0.13: mean 0.115, sd 0.03 / sqrt(2), t_{0.975,1} = 12.706205.
+    half = 12.706205 * 0.03 / math.sqrt(2) / math.sqrt(2)
+    assert line == (
+        f"95% CI RPE trans (m/s): variant=tracking minus variant=full is +0.115 m/s, 95% CI "
+        f"[{0.115 - half:.3f}, {0.115 + half:.3f}] over 2 paired seeds: not significant "
+        "(the interval includes 0)."
+    )
+    assert line in text.splitlines()

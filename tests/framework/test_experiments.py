@@ -27,17 +27,11 @@ from hydra import compose, initialize_config_module
 
 from tests.commands import REPO, execute_notebook, run_python, run_train
 from tests.tiny import compose_train
-from vo.collect import (
-    find_runs,
-    incomplete_jobs,
-    label_runs,
-    markdown,
-    merge_runs,
-    table_rows,
-    table_spread,
-)
+from vo.collect import find_runs, incomplete_jobs, label_runs, merge_runs
 from vo.config import to_plain, validate
 from vo.errors import DataError
+from vo.report import runs_markdown
+from vo.runs import table_rows, table_spread
 
 NOTEBOOK = REPO / "notebooks" / "ablation_report.ipynb"
 # Two optimiser steps and no validation during fit (the interval exceeds them): the final
@@ -248,7 +242,7 @@ def test_notebook_executes_on_the_suite(
     tables = [o.data["text/markdown"] for o in outputs if "text/markdown" in o.get("data", {})]
     runs = find_runs([suite])
     label_runs(runs)
-    assert tables == [markdown(runs)]
+    assert tables == [runs_markdown(runs)]
     images = [o for o in outputs if "image/png" in o.get("data", {})]
     assert len(images) == 2  # one validation sequence's trajectories, then the error plot
 
@@ -411,7 +405,7 @@ def test_mean_over_seed_merges_the_seeds_of_each_variant(tmp_path: Path) -> None
     )
     assert table_spread(spat, "t_rel") is None
     assert full.results["06"]["baseline_t_rel"] == 70.0
-    table = markdown(runs)
+    table = runs_markdown(runs)
     assert "| sequence | variant=full (2 runs) | variant=spat | constant velocity |" in table
     assert f"| 06 | 12.000 ± {4 / math.sqrt(2):.3f} | 30.000 | 70.000 |" in table
     proc = run_python(["tools/collect_results.py", tmp_path, "--mean-over", "seed"])

@@ -1,11 +1,10 @@
-"""Every Markdown and CSV table of results: the one place they are rendered.
+"""The tables of scored sequences: the paper's layouts and the summary of a run.
 
 - `kitti_table`, `tum_table`: the paper's Table 1 (KITTI) and Table 3 (TUM) layouts, and
   `results_table`, ``vo.eval``'s ``table.md`` in one of them;
 - `summary_table`: per-sequence, pooled and mean results next to the constant-velocity
   baseline, what ``vo.train`` and ``vo.eval`` print;
-- `markdown_table`, `csv_table`: the generic renderers `vo.collect` draws its tables
-  through (it computes the cells: means, spreads, intervals).
+- `sequence_line`, `unscored_line`: ``vo.eval``'s lines in words.
 
 Inputs are plain dicts, as ``metrics.json`` and ``results.json`` hold them:
 
@@ -19,10 +18,8 @@ there are several rows, as in the paper.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 from vo.scoring import POOLED, sequence_mean
 
@@ -263,40 +260,6 @@ def results_table(
         frames={names[s]: m["frames"] for s, m in per_seq.items()},  # type: ignore[misc]
     )
     return table + "\nATE: translational RMSE (m) over every frame (paper's Table 3).\n"
-
-
-def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
-    """A Markdown table in `vo.collect`'s layout: ``| a | b |`` rows under ``|---|---|``.
-
-    Args:
-        header: the column titles.
-        rows: the rows' cells, already formatted (`number`), one per column.
-    """
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for cells in rows:
-        if len(cells) != len(header):
-            raise ValueError(f"a row has {len(cells)} cells for {len(header)} columns: {cells}")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def number(value: float | None, spread: float | None = None, digits: int = 3) -> str:
-    """A cell: ``1.234``, ``1.234 ± 0.056`` with a spread, ``-`` for a missing value."""
-    if value is None or not math.isfinite(value):
-        return "-"
-    text = f"{value:.{digits}f}"
-    return text if spread is None else f"{text} ± {spread:.{digits}f}"
-
-
-def csv_table(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
-    """CSV text: the header, then one line per row; ``None`` cells are empty, numbers are
-    written in full precision."""
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(header)
-    for cells in rows:
-        writer.writerow(["" if v is None else v for v in cells])
-    return out.getvalue()
 
 
 def sequence_line(numbers: Mapping[str, object]) -> str:

@@ -1,8 +1,8 @@
-"""Confidence intervals over seeds in ``tools/collect_results.py --mean-over seed`` and the
-report notebook, on hand-computed ``results.json`` fixtures.
+"""Confidence intervals over seeds (`vo.seedstats`) on hand-computed ``results.json`` fixtures.
 
-The fixture is one multirun of four variants x seeds 1..3 (``spat`` also has seed 4, which
-``full`` lacks). Pooled t_rel by hand:
+`write_multirun` (also the fixture of the interval tables in ``tests/test_report.py`` and of
+``vo-collect --mean-over seed`` in ``tests/test_collect.py``) is one multirun of four
+variants x seeds 1..3 (``spat`` also has seed 4, which ``full`` lacks). Pooled t_rel by hand:
 
     full      10, 12, 14     mean 12, sd 2
     tracking  20, 25, 27     paired differences 10, 13, 13: mean 12, sd sqrt(3)
@@ -22,23 +22,18 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.commands import execute_notebook, run_python
-from tests.framework.test_experiments import NOTEBOOK, _write_run, read_table
-from vo.collect import (
+from tests.framework.test_experiments import _write_run
+from vo.collect import find_runs, label_runs, merge_runs
+from vo.errors import ConfigError
+from vo.runs import Run
+from vo.seedstats import (
     SeedStats,
-    difference_sentence,
     find_reference,
-    find_runs,
-    label_runs,
-    markdown,
-    merge_runs,
-    metrics_of,
     parse_reference,
     seed_stats,
     t_interval,
     t_quantile,
 )
-from vo.errors import ConfigError
 
 T2 = 4.302653  # t_{0.975, 2} from a printed table
 T_REL = {
@@ -57,18 +52,24 @@ def results(t_rel: float, rpe: bool = False) -> dict:
     return {"06": dict(row), "all": dict(row)}
 
 
-@pytest.fixture
-def multirun(tmp_path: Path) -> Path:
+def write_multirun(folder: Path) -> Path:
+    """`T_REL` as the job folders ``0`` .. ``12`` of one multirun in ``folder``."""
     job = 0
     for variant, seeds in T_REL.items():
         for seed, value in seeds.items():
             overrides = [f"variant={variant}", "+experiment=ablation_suite", f"seed={seed}"]
-            _write_run(tmp_path / "sweep" / str(job), overrides, results(value))
+            _write_run(folder / str(job), overrides, results(value))
             job += 1
-    return tmp_path / "sweep"
+    return folder
 
 
-def columns(folder: Path, reference: str | None = None) -> tuple[list, SeedStats]:
+@pytest.fixture
+def multirun(tmp_path: Path) -> Path:
+    return write_multirun(tmp_path / "sweep")
+
+
+def columns(folder: Path, reference: str | None = None) -> tuple[list[Run], SeedStats]:
+    """The runs below ``folder`` merged over ``seed`` and labelled, and their intervals."""
     runs = merge_runs(find_runs([folder]), ["seed"])
     label_runs(runs)
     stats = seed_stats(runs, ["seed"], reference)
@@ -124,76 +125,6 @@ def test_paired_differences_by_hand(multirun: Path) -> None:
     ]
 
 
-def test_markdown_says_which_differences_are_significant(multirun: Path) -> None:
-    runs, stats = columns(multirun)
-    text = markdown(runs, stats)
-    assert text.startswith(markdown(runs))  # the tables, then the section
-    lines = text.splitlines()
-    ci = [line for line in lines if line.startswith("95% CI")]
-    assert len(ci) == 3 * 3  # three columns x three metrics
-    assert (
-        "95% CI t_rel (%): variant=tracking is worse than variant=full by +12.000 t_rel points, "
-        "95% CI [7.697, 16.303] over 3 paired seeds: significant."
-    ) in lines
-    assert (
-        "95% CI t_rel (%): variant=temp minus variant=full is +0.333 t_rel points, 95% CI "
-        "[-2.535, 3.202] over 3 paired seeds: not significant (the interval includes 0)."
-    ) in lines
-    assert (
-        "95% CI t_rel (%): variant=spat is better than variant=full by -2.167 t_rel points, "
-        "95% CI [-2.884, -1.450] over 3 paired seeds: significant."
-    ) in lines
-    assert (
-        "95% CI r_rel (deg/100 m): variant=tracking is worse than variant=full by +1.200 "
-        "deg/100 m, 95% CI [0.770, 1.630] over 3 paired seeds: significant."
-    ) in lines
-    # Means with their intervals: full 12 ± 4.968; spat over its four runs.
-    assert "| variant=full | 3 | 12.000 [7.032, 16.968] | 1.200 [0.703, 1.697] |" in text
-    spat = statistics_of([8.0, 9.5, 12.0, 30.0])
-    assert f"| variant=spat | 4 | 14.875 [{spat[0]:.3f}, {spat[1]:.3f}]" in text
-    assert "Note: variant=spat: seed=4 has no run of variant=full" in text
-
-
-def statistics_of(values: list[float]) -> tuple[float, float]:
-    """The 95% interval by the formula, with scipy's t for n = 4 (checked against 3.182446)."""
-    n = len(values)
-    mean = sum(values) / n
-    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
-    assert t_quantile(n) == pytest.approx(3.182446, abs=1e-6)
-    half = 3.182446 * sd / math.sqrt(n)
-    return mean - half, mean + half
-
-
-@pytest.mark.slow
-def test_cli_writes_the_numbers_warns_and_plots(multirun: Path) -> None:
-    proc = run_python(["tools/collect_results.py", multirun, "--mean-over", "seed"])
-    assert proc.returncode == 0, proc.stderr
-    assert (
-        "warning: variant=spat: seed=4 has no run of variant=full: left out of the paired "
-        "differences"
-    ) in proc.stderr
-    assert "95% CI t_rel (%): variant=tracking is worse than variant=full" in proc.stdout
-    assert "(13 runs in 4 columns)" in proc.stdout
-    table = read_table(multirun / "results.csv")
-    pooled = table[("t_rel", "all (pooled)")]
-    assert float(pooled["variant=full"]) == 12.0
-    assert float(pooled["variant=full sd"]) == 2.0
-    assert int(pooled["variant=full n"]) == 3
-    assert float(pooled["variant=full ci95 low"]) == pytest.approx(12 - 4.968275, abs=1e-5)
-    name = "variant=tracking - variant=full"
-    assert float(pooled[name]) == 12.0 and int(pooled[f"{name} n"]) == 3
-    assert float(pooled[f"{name} ci95 low"]) == pytest.approx(12 - T2, abs=1e-5)
-    assert float(pooled[f"{name} ci95 high"]) == pytest.approx(12 + T2, abs=1e-5)
-    assert float(table[("t_rel", "06")][name]) == 12.0
-    assert (multirun / "ci95.png").is_file() and (multirun / "error_by_run.png").is_file()
-    assert "95% CI" in (multirun / "results.md").read_text()
-    proc = run_python(
-        ["tools/collect_results.py", multirun, "--mean-over", "seed", "--reference", "ful"]
-    )
-    assert proc.returncode == 2 and "no column has variant=ful" in proc.stderr
-    assert "Traceback" not in proc.stderr
-
-
 def test_reference_is_selectable(multirun: Path) -> None:
     _, stats = columns(multirun, "variant=temp")
     assert stats.reference_name == "variant=temp"
@@ -211,13 +142,12 @@ def test_reference_is_selectable(multirun: Path) -> None:
 def test_default_reference_absent_is_a_note(tmp_path: Path) -> None:
     for job, (variant, seed) in enumerate([("temp", 1), ("temp", 2), ("spat", 1)]):
         _write_run(tmp_path / str(job), [f"variant={variant}", f"seed={seed}"], results(1.0))
-    runs, stats = columns(tmp_path)
+    _, stats = columns(tmp_path)
     assert stats.comparisons == {}
     assert stats.warnings == [
         "no column has variant=full: no paired differences (choose the "
         "reference with --reference KEY=VALUE)"
     ]
-    assert "Note: no column has variant=full" in markdown(runs, stats)
 
 
 def test_grid_pairs_each_column_with_the_reference_of_its_other_overrides(tmp_path: Path) -> None:
@@ -269,56 +199,6 @@ def test_without_merged_columns_nothing_changes(tmp_path: Path) -> None:
     label_runs(runs)
     assert seed_stats(runs, ["seed"]) is None
     assert seed_stats(runs, []) is None
-    assert "95% CI" not in markdown(runs)
-
-
-def test_translational_rpe_is_tabulated_when_present(tmp_path: Path) -> None:
-    for job, (variant, seed, value) in enumerate(
-        [("full", 1, 10.0), ("full", 2, 12.0), ("tracking", 1, 20.0), ("tracking", 2, 25.0)]
-    ):
-        _write_run(
-            tmp_path / str(job), [f"variant={variant}", f"seed={seed}"], results(value, True)
-        )
-    runs, stats = columns(tmp_path)
-    assert list(metrics_of(runs)) == ["t_rel", "r_rel", "ate", "rpe_trans"]
-    text = markdown(runs, stats)
-    assert "## RPE trans (m/s)" in text
-    line = difference_sentence(stats.comparisons[1], "rpe_trans", "RPE trans (m/s)")
-    # Differences 0.10 and 0.13: mean 0.115, sd 0.03 / sqrt(2), t_{0.975,1} = 12.706205.
-    half = 12.706205 * 0.03 / math.sqrt(2) / math.sqrt(2)
-    assert line == (
-        f"95% CI RPE trans (m/s): variant=tracking minus variant=full is +0.115 m/s, 95% CI "
-        f"[{0.115 - half:.3f}, {0.115 + half:.3f}] over 2 paired seeds: not significant "
-        "(the interval includes 0)."
-    )
-    assert line in text.splitlines()
-
-
-@pytest.mark.slow
-def test_notebook_shows_the_intervals(
-    multirun: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.setenv("VO_MULTIRUN", str(multirun))
-    outputs = execute_notebook(NOTEBOOK, tmp_path / "kernels")
-    assert not [o for o in outputs if o.output_type == "error"]
-    text = "".join(o.get("text", "") for o in outputs)
-    assert f"{multirun}: 13 runs in 4 columns" in text
-    assert "warning: variant=spat: seed=4 has no run of variant=full" in text
-    runs, stats = columns(multirun)
-    tables = [o.data["text/markdown"] for o in outputs if "text/markdown" in o.get("data", {})]
-    assert tables == [markdown(runs, stats)]
-    images = [o for o in outputs if "image/png" in o.get("data", {})]
-    assert len(images) == 2  # no trajectories in the fixture: the error plot and ci95
-
-
-def test_a_run_trained_from_scratch_says_so_in_its_label(tmp_path: Path) -> None:
-    # vo.train tags the config of a run with model.encoder.pretrained=scratch.
-    _write_run(tmp_path / "a", ["variant=full"], results(10.0))
-    _write_run(tmp_path / "b", ["variant=tracking"], results(20.0))
-    (tmp_path / "b" / "config.yaml").write_text("tags: [ablation_suite, tracking, scratch]\n")
-    runs = find_runs([tmp_path / "a", tmp_path / "b"])
-    label_runs(runs)
-    assert [r.label for r in runs] == ["variant=full", "variant=tracking [scratch]"]
 
 
 def test_a_column_of_the_default_variant_is_the_reference_by_its_config(tmp_path: Path) -> None:
