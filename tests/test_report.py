@@ -196,6 +196,11 @@ def test_table_1_shows_sequences_without_drift_as_missing() -> None:
 def test_table_3_uses_the_papers_sequence_names() -> None:
     table = results_table({TUM_SEQ: {"ate_rmse": 0.1234, "frames": 16}}, "tum", "Ours")
     assert "| fr3/long_office_household | 16 | 0.123 |" in table
+    assert "ATE: translational RMSE (m)" in table and "rpe_seconds=null" in table
+    # Scored with frame times: the paper's metric, the RPE per second in m/s.
+    numbers = {"ate_rmse": 0.1234, "rpe_trans_per_second_rmse": 0.0456, "frames": 16}
+    table = results_table({TUM_SEQ: numbers}, "tum", "Ours")
+    assert "| fr3/long_office_household | 16 | 0.046 |" in table and "(m/s)" in table
     assert tum_display_name("rgbd_dataset_freiburg2_desk") == "fr2/desk"
     assert tum_display_name("synthetic_room_00") == "synthetic_room_00"
 

@@ -15,12 +15,14 @@ The run folder (``hydra.run.dir``) receives, and an evaluation never overwrites:
   ground truth (``data=video`` / ``data=images``, your own footage) is not scored: its
   estimate, from the identity, comes in both formats (``<seq>.<kitti|tum>.txt``);
 - ``metrics.json``: per sequence and pooled KITTI drift (devkit: every segment of every
-  sequence), ATE (``ate_align``) and 1-frame RPE; ``mean``: the mean of the per-sequence
+  sequence), ATE (``ate_align``), 1-frame RPE and the RPE per second (``rpe_seconds``);
+  ``mean``: the mean of the per-sequence
   values (Table 1's "Avg"); ``baseline``: the same for the constant-velocity baseline at the
   training sequences' mean motion (``baseline_note`` says why it may be absent);
   ``plot_plane``: the top views' plane, the data source's;
 - ``table.md``: the paper's Table 1 (KITTI-like data: t_rel / r_rel, "–" under 100 m of path)
-  or Table 3 (TUM: ATE RMSE and frames), printed with `vo.report.summary_table`;
+  or Table 3 (TUM: the RPE per second in m/s, and frames), printed with
+  `vo.report.summary_table`;
 - ``plots/<seq>_trajectory.png`` (top view) and ``plots/<seq>_drift_length.png`` /
   ``_drift_speed.png`` where a segment bin has the devkit's 3 segments of 100 m or more
   (``all_drift_*.png`` pools the sequences); ``metrics.json`` says why a plot was skipped.

@@ -230,6 +230,10 @@ def tum_display_name(name: str) -> str:
     return name
 
 
+PER_SECOND = "rpe_trans_per_second_rmse"
+"""The ``metrics.json`` key of the translational RPE per second (m/s), `vo.scoring.numbers`."""
+
+
 def results_table(
     per_seq: Mapping[str, Mapping[str, object]], dataset_format: str, label: str
 ) -> str:
@@ -237,7 +241,7 @@ def results_table(
 
     Args:
         per_seq: ``{sequence: numbers}`` as `vo.scoring.numbers` gives them (``t_rel``,
-            ``r_rel``, ``ate_rmse``, ``frames``).
+            ``r_rel``, ``ate_rmse``, ``frames``, and `PER_SECOND` when scored).
         dataset_format: the dataset's trajectory format (``kitti`` or ``tum``).
         label: the row (Table 1) or column (Table 3) name of the method.
 
@@ -255,11 +259,20 @@ def results_table(
             notes.append("–: the sequence has no 100 m segment (its path is shorter).")
         return table + "\n" + "\n".join(notes) + "\n"
     names = {s: tum_display_name(s) for s in per_seq}
+    # The paper's Table 3 is the RPE per second; ATE where it was not scored (rpe_seconds=null).
+    per_second = all(m.get(PER_SECOND) is not None for m in per_seq.values())
+    key = PER_SECOND if per_second else "ate_rmse"
     table = tum_table(
-        {names[s]: {label: m["ate_rmse"]} for s, m in per_seq.items()},  # type: ignore[misc]
+        {names[s]: {label: m[key]} for s, m in per_seq.items()},  # type: ignore[misc]
         frames={names[s]: m["frames"] for s, m in per_seq.items()},  # type: ignore[misc]
     )
-    return table + "\nATE: translational RMSE (m) over every frame (paper's Table 3).\n"
+    if per_second:
+        note = "translational RPE per second: RMSE (m/s) over frame pairs rpe_seconds apart "
+        note += "(the paper's Table 3)."
+    else:
+        note = "ATE: translational RMSE (m) over every frame (the RPE per second of the "
+        note += "paper's Table 3 was not scored: rpe_seconds=null)."
+    return table + "\n" + note + "\n"
 
 
 def sequence_line(numbers: Mapping[str, object]) -> str:
