@@ -13,6 +13,11 @@ import tomllib
 from tests.commands import REPO
 from vo.errors import EXIT_BAD_INPUT, HINT
 
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # the dev extra's tomli (pyproject.toml)
+    import tomli as tomllib
+
 SCRIPTS = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
 
 BAD_INPUT = {
