@@ -9,7 +9,8 @@
 #   python -m vo.train -m +experiment=ablation_bench model.encoder.pretrained=<flownets.pth>
 #   python tools/collect_results.py <the multirun folder> --mean-over seed
 # These settings were chosen on generator seed 1's sets (data.seed=1: other scenes); the
-# benchmark reports on seed 0's held-out sequences (README, "Ablation benchmark").
+# benchmark reports on seed 0's held-out sequences (README, "Ablation benchmark", which also
+# has its measured time: 74 min 50 s for the 36 runs on 2 cores, plus the pretraining).
 # One set or other seeds: add `bench=street` or `seed=4,5,6` (a command-line sweep replaces
 # the one below).
 defaults:
