@@ -174,7 +174,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         per_seq[name], score = write_scored(
             run_dir, name, fmt, plane, stamps, gt, est, align, plots, plain["rpe_seconds"]
         )
-        scored[name] = (gt, score)
+        scored[name] = (gt, stamps, score)
     metrics: dict[str, Any] = {
         "checkpoint": str(Path(plain["ckpt_path"]).resolve()),
         "split": split,
@@ -192,7 +192,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     }
     if scored:
         motion, note = scoring.baseline_motion(datamodule)
-        summary = scoring.summarise_evaluation(scored, motion, align)
+        summary = scoring.summarise_evaluation(scored, motion, align, plain["rpe_seconds"])
         pooled = scoring.numbers(summary.pooled)
         if plots and len(scored) > 1:
             drift_plots(run_dir, "all", summary.pooled.drift, pooled)

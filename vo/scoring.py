@@ -379,23 +379,33 @@ class EvaluationSummary:
 
 
 def summarise_evaluation(
-    scored: Mapping[str, tuple[np.ndarray, SequenceScore]],
+    scored: Mapping[str, tuple[np.ndarray, np.ndarray, SequenceScore]],
     motion: np.ndarray | None,
     align: str,
+    rpe_seconds: float | None = None,
 ) -> EvaluationSummary:
-    """Pool the scored sequences and score the baseline on each.
+    """Pool the scored sequences and score the baseline on each, as the model was scored.
 
     Args:
-        scored: ``{name: (ground truth (N, 4, 4), score)}`` in evaluation order.
+        scored: ``{name: (ground truth (N, 4, 4), stamps (N,) s, score)}`` in evaluation
+            order.
         motion: ``(6,)`` the baseline's relative motion (`baseline_motion`), or ``None``.
         align: the ATE alignment, as the model's.
+        rpe_seconds: the RPE per second's pair distance, as the model's (None: not scored).
     """
-    scores = {name: score for name, (_, score) in scored.items()}
+    scores = {name: score for name, (_, _, score) in scored.items()}
     baselines = pooled_baseline = None
     if motion is not None:
         baselines = {
-            name: score_sequence(gt, baseline_trajectory(motion, len(gt), gt[0]), align)
-            for name, (gt, _) in scored.items()
+            name: score_sequence(
+                gt,
+                baseline_trajectory(motion, len(gt), gt[0]),
+                align,
+                stamps,
+                rpe_seconds,
+                name=f"sequence {name} (constant-velocity baseline)",
+            )
+            for name, (gt, stamps, _) in scored.items()
         }
         pooled_baseline = pool_scores(list(baselines.values()))
     return EvaluationSummary(scores, pool_scores(list(scores.values())), baselines, pooled_baseline)

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.data.test_check_dataset import check_dataset
 from tests.data.test_datamodule import data_cfg
+from vo import check_dataset
 from vo.data.datamodule import VODataModule
 from vo.data.synthetic import kitti_camera, tum_camera
 from vo.errors import ConfigError

@@ -304,7 +304,10 @@ def test_tum_mini_writes_tum_files_and_a_table_3(
     assert seq["ate_rmse"] == pytest.approx(evo_ape_rmse(gt_path, est_path, "tum"), rel=1e-6)
     table = (out / "table.md").read_text()
     assert table.startswith("| Sequence | Frames | Ours |")
-    assert f"| fr3/long_office_household | 16 | {seq['ate_rmse']:.3f} |" in table
+    # Table 3's metric: the translational RPE per second (m/s), scored from the frame times.
+    per_second = seq["rpe_trans_per_second_rmse"]
+    assert per_second > 0 and f"| fr3/long_office_household | 16 | {per_second:.3f} |" in table
+    assert "(m/s)" in table
     assert is_png(out / f"plots/{TUM_SEQ}_trajectory.png")
     assert read_trajectory(est_path, "tum").stamps.shape == (16,)
 
