@@ -23,9 +23,9 @@ data:
   height: 64
   width: 192
   seq_len: 5
-  # Every third frame: at 192 px wide a street frame turns the view by about 0.8 px and a
-  # turn was not learned from consecutive frames (yaw correlation 0.27 after 800 steps);
-  # three frames apart it is (0.74). A pair then moves the image about half as much as a
+  # Every third frame: at 192 px wide a street frame turns the view by about 0.8 px. In one
+  # probe each (seed 1, generator seed 1, 800 steps) the per-frame yaw correlation with the
+  # ground truth was 0.27 from consecutive frames and 0.73-0.74 three frames apart. A pair then moves the image about half as much as a
   # KITTI pair at 1241 px (streets, 10 Hz), and about as much as a TUM pair at 640 px
   # (rooms, 30 Hz).
   stride: 3

@@ -27,9 +27,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,7 +38,7 @@ from torch import Tensor
 from torch.utils.data import Dataset
 
 from vo.data.synthetic import KITTI_RATE, LAYOUTS, TUM_IMAGE_RATE, sequence_scene
-from vo.data.synthetic.dataset import MANIFEST, check_manifest, read_manifest
+from vo.data.synthetic.dataset import MANIFEST, build_once, check_manifest, read_manifest
 from vo.errors import ConfigError, DataError
 
 log = logging.getLogger(__name__)
@@ -174,8 +171,8 @@ def ensure_flow_set(
 ) -> Path:
     """Render a flow set into ``root`` on first use; reuse it afterwards.
 
-    Rendered into a temporary sibling folder and renamed into place, so ``root`` never holds
-    half a set; of two concurrent callers one rename wins and the other reuses its result.
+    Written through `vo.data.synthetic.dataset.build_once`: ``root`` never holds half a set,
+    and concurrent callers render it once.
 
     Args:
         root: the set's folder.
@@ -195,12 +192,8 @@ def ensure_flow_set(
     _check_flow_args(layouts, scenes, frames, height, width)
     root = Path(root)
     wanted = flow_set_manifest(layouts, scenes, frames, seed, height, width)
-    if root.exists():
-        _check_flow_manifest(root, wanted)
-        return root
-    root.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{root.name}.tmp-", dir=root.parent))
-    try:
+
+    def write(tmp: Path) -> None:
         tic = time.perf_counter()
         names = scene_names(layouts, scenes)
         for count, name in enumerate(names, start=1):
@@ -214,16 +207,10 @@ def ensure_flow_set(
                 len(names),
                 time.perf_counter() - tic,
             )
+        # Written last: a folder with a manifest holds a complete set.
         (tmp / MANIFEST).write_text(json.dumps({**wanted, "names": names}, indent=2) + "\n")
-        try:
-            os.rename(tmp, root)
-        except OSError:
-            if not (root / MANIFEST).is_file():
-                raise
-            shutil.rmtree(tmp, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    build_once(root, write)
     _check_flow_manifest(root, wanted)
     return root
 

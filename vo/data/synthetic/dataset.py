@@ -22,7 +22,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -248,17 +248,36 @@ def ensure_dataset(
     _check_args(layout, sequences, frames, seed, height, width)
     root = Path(root)
     wanted = manifest(layout, sequences, frames, seed, height, width)
+
+    def write(tmp: Path) -> None:
+        generate(tmp, layout, sequences, frames, seed, height, width, workers=workers)
+
+    build_once(root, write)
+    _check_manifest(root, wanted)
+    log.info("synthetic dataset ready in %s", root)
+    return root
+
+
+def build_once(root: Path, write: Callable[[Path], None]) -> bool:
+    """Write a generated folder into ``root`` unless something is there already.
+
+    ``write`` fills a temporary sibling folder, which is then renamed into place, so ``root``
+    is never half-written. Concurrent callers (DDP ranks, several runs) serialise on a lock
+    file next to ``root``; where locks are unavailable the rename still lets exactly one of
+    them win and the others reuse its result. The caller checks the folder's manifest.
+
+    Returns:
+        Whether this call wrote ``root``.
+    """
     if _is_dataset(root):
-        _check_manifest(root, wanted)
-        return root
+        return False
     root.parent.mkdir(parents=True, exist_ok=True)
     with _lock(root.parent / f".{root.name}.lock"):
         if _is_dataset(root):
-            _check_manifest(root, wanted)
-            return root
+            return False
         tmp = Path(tempfile.mkdtemp(prefix=f".{root.name}.tmp-", dir=root.parent))
         try:
-            generate(tmp, layout, sequences, frames, seed, height, width, workers=workers)
+            write(tmp)
             try:
                 # Replaces an absent or empty root atomically; fails if another process
                 # without the lock got there first.
@@ -267,12 +286,11 @@ def ensure_dataset(
                 if not _is_dataset(root):
                     raise
                 shutil.rmtree(tmp, ignore_errors=True)
+                return False
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
-    _check_manifest(root, wanted)
-    log.info("synthetic dataset ready in %s", root)
-    return root
+    return True
 
 
 def read_manifest(root: Path, writer: str = "vo.data.synthetic") -> dict[str, Any]:
