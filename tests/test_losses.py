@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,9 +11,13 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from tests.models.compose import compose_loss, compose_model
+from tests.tiny import TINY, compose_train
+from vo.config import to_plain
 from vo.errors import ConfigError
+from vo.geometry import integrate, vec_to_pose
 from vo.losses import GeodesicLoss, PaperLoss, UncertaintyLoss, has_refiner
 from vo.models.network import NetworkOutput, NetworkState, build_network
+from vo.module import VOModule
 from vo.registry import LOSSES
 
 
@@ -210,3 +215,33 @@ def test_bad_inputs_are_clear_errors() -> None:
         PaperLoss(k=1)(output(pred_rel, pred_abs), target_rel, target_abs[:, :1])
     with pytest.raises(ConfigError, match="k=-1"):
         LOSSES.build({"name": "paper", "k": -1})
+
+
+def test_targets_and_loss_are_full_precision_under_bf16_autocast(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Street-sized steps (2.5 m): bf16 pose products would round the targets by ~0.4 %.
+    module = VOModule(to_plain(compose_train(list(TINY), Path("/nonexistent/vo-test"))))
+    g = torch.Generator().manual_seed(0)
+    rel = torch.cat(
+        [2.5 * torch.randn(2, 4, 3, generator=g), 0.05 * torch.randn(2, 4, 3, generator=g)], -1
+    )
+    poses = torch.cat([torch.eye(4).expand(2, 1, 4, 4), integrate(vec_to_pose(rel))], 1)
+    output = NetworkOutput(
+        rel=torch.randn(2, 4, 6, generator=g),
+        abs=torch.randn(2, 4, 6, generator=g),
+        memory_mask=torch.ones(2, 4, 5, dtype=torch.bool),
+        stored=torch.ones(2, 4, dtype=torch.bool),
+        attention=None,
+        spatial=None,
+        spatial_obs=None,
+        state=None,  # type: ignore[arg-type]
+    )
+    monkeypatch.setattr(module.net, "forward", lambda images: output)
+    batch = {"images": torch.zeros(2, 5, 3, 8, 8), "poses": poses}
+    _, exact = module._losses(batch)
+    with torch.autocast(device_type="cpu", dtype=torch.bfloat16):
+        _, mixed = module._losses(batch)
+    for name, value in exact.items():
+        assert mixed[name].dtype == value.dtype == torch.float32, name
+        torch.testing.assert_close(mixed[name], value, rtol=1e-6, atol=0, msg=name)

@@ -155,8 +155,12 @@ class VOModule(L.LightningModule):
     # training ------------------------------------------------------------------------
     def _losses(self, batch: dict[str, Any]) -> tuple[NetworkOutput, dict[str, torch.Tensor]]:
         output = self.net(batch["images"])
-        target_rel, target_abs = targets_from_poses(batch["poses"])
-        return output, self.criterion(output, target_rel, target_abs)
+        # Targets and loss in float32 under bf16 autocast too: the pose products would run
+        # in bf16 and round the targets by about 0.4 % (a 2.5 m step by 1 cm), and the
+        # network's pose vectors are float32 already (`vo.models.pose_head.regress`).
+        with torch.autocast(device_type=output.rel.device.type, enabled=False):
+            target_rel, target_abs = targets_from_poses(batch["poses"])
+            return output, self.criterion(output, target_rel, target_abs)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor | None:
         _, losses = self._losses(batch)

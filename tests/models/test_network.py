@@ -332,3 +332,27 @@ def test_window_and_causal_scope_store_the_same_steps(memory: str) -> None:
 def test_memory_scope_must_be_window_or_causal() -> None:
     with pytest.raises(ConfigError, match=r"model\.memory\.scope='future'.*'window'.*'causal'"):
         tiny_net("all", "temporal", ["model.memory.scope=future"])
+
+
+@pytest.mark.parametrize(
+    "memory, extra",
+    [
+        ("parallax", []),
+        ("none", []),
+        ("none", ["model/tracker=lstm", "model.tracker.head_channels=null"]),
+    ],
+)
+def test_pose_vectors_and_tracked_poses_are_float32_under_bf16_autocast(
+    memory: str, extra: list[str]
+) -> None:
+    # bf16 would round a 2.5 m step to 1.6 cm; the heads and the integration run in float32.
+    torch.manual_seed(0)
+    net = tiny_net(memory, "spatial_temporal", extra)
+    images = torch.randn(2, 5, 3, 64, 64)
+    with torch.autocast(device_type="cpu", dtype=torch.bfloat16):
+        out = net(images)
+    assert out.rel.dtype == out.abs.dtype == torch.float32
+    if memory == "none":
+        # Tracking only: abs is the integrated rel, to float32 precision (bf16 matmuls: 1e-3).
+        expected = pose_to_vec(integrate(vec_to_pose(out.rel.detach())))
+        torch.testing.assert_close(out.abs.detach(), expected, atol=1e-6, rtol=1e-5)

@@ -35,7 +35,7 @@ from torch import Tensor, nn
 from vo.errors import ConfigError
 from vo.models.convlstm import FORGET_BIAS, LSTMState
 from vo.models.init import LEAKY_SLOPE
-from vo.models.pose_head import OUTPUT_STD
+from vo.models.pose_head import OUTPUT_STD, regress
 from vo.registry import TRACKERS
 
 log = logging.getLogger(__name__)
@@ -181,7 +181,7 @@ class LSTMTracker(nn.Module):
         """
         out, state = self._recur(self.flatten(x)[:, None], state)
         out = out[:, 0]
-        return out[..., None, None], self.head(out), state
+        return out[..., None, None], regress(self.head, out), state
 
     def sequence(
         self, x: Tensor, state: LSTMState | None = None
@@ -203,4 +203,4 @@ class LSTMTracker(nn.Module):
             )
         inputs = self.flatten(x.flatten(0, 1)).unflatten(0, x.shape[:2])
         out, state = self._recur(inputs, state)
-        return out[..., None, None], self.head(out), state
+        return out[..., None, None], regress(self.head, out), state

@@ -271,7 +271,10 @@ class BeyondTrackingNet(nn.Module):
                     outs.append(out)
                     rels.append(step_rel)
                 hidden, rel = torch.stack(outs, 1), torch.stack(rels, 1)
-            poses = integrate(vec_to_pose(rel), state.pose)
+            # Integrated in float32 even under autocast, whose matmuls would run in bf16
+            # (`vo.models.pose_head.regress`).
+            with torch.autocast(device_type=rel.device.type, enabled=False):
+                poses = integrate(vec_to_pose(rel), state.pose)
         return TrackOutput(hidden, rel, poses, tracker_state)
 
     def refine(

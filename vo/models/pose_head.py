@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
@@ -10,6 +11,27 @@ from vo.models.init import LEAKY_SLOPE, init_conv
 OUTPUT_STD = 0.01
 """Std of the output layer's initial weights: the first predictions are small motions, so
 the first losses and gradients are of the scale of real frame-to-frame motion."""
+
+
+def regress(layer: nn.Module, x: Tensor) -> Tensor:
+    """``layer(x)`` in its weights' precision whatever autocast says: the pose 6-vector's
+    last layer (float32 weights give float32 poses under bf16 autocast).
+
+    Under bf16 autocast a linear layer returns bf16, whose 8-bit mantissa rounds a 2.5 m
+    street step to 1.6 cm and a 30 mm room step to 0.1 mm: steps below what the loss must
+    resolve, and errors that integration then accumulates. The layer is one small matmul,
+    so float32 costs nothing measurable.
+
+    Args:
+        layer: the output layer (``... -> 6``).
+        x: ``(..., F)`` its input, any float dtype.
+
+    Returns:
+        ``(..., 6)`` pose vector ``[t (m), w (rad)]`` in the weights' dtype.
+    """
+    dtype = next(layer.parameters()).dtype
+    with torch.autocast(device_type=x.device.type, enabled=False):
+        return layer(x.to(dtype))
 
 
 class PoseHead(nn.Module):
@@ -42,5 +64,5 @@ class PoseHead(nn.Module):
         nn.init.zeros_(self.fc.bias)
 
     def forward(self, x: Tensor) -> Tensor:
-        """Regress a pose: ``(B, C, h, w)`` -> ``(B, 6)``."""
-        return self.fc(self.act(self.conv(x)).mean((2, 3)))
+        """Regress a pose: ``(B, C, h, w)`` -> ``(B, 6)`` in the weights' precision (`regress`)."""
+        return regress(self.fc, self.act(self.conv(x)).mean((2, 3)))
