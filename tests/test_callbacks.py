@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import pytest
+import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger, WandbLogger
 
 from tests.tiny import TINY, compose_train
-from vo.callbacks import build_callbacks, build_loggers, run_tags
+from vo.callbacks import WeightWatch, build_callbacks, build_loggers, largest_weights, run_tags
 from vo.config import to_plain
 from vo.errors import ConfigError
 
@@ -71,3 +74,54 @@ def test_last_ckpt_follows_its_own_schedule_whatever_the_monitor(tmp_path: Path)
     assert last.state_key != best.state_key  # both states go into the checkpoint
     off = _cfg(tmp_path, "callbacks.checkpoint.monitor=null")
     assert len([c for c in build_callbacks(off, tmp_path) if isinstance(c, ModelCheckpoint)]) == 1
+
+
+def _parts() -> torch.nn.Module:
+    net = torch.nn.Module()
+    net.encoder = torch.nn.Conv2d(2, 3, 3)
+    net.tracker = torch.nn.Linear(4, 6)
+    net.scale = torch.nn.BatchNorm1d(4)  # only 1-D parameters: not a part with weights
+    with torch.no_grad():
+        net.encoder.weight.fill_(0.25)
+        net.encoder.weight[1, 0, 2, 1] = -0.5
+        net.encoder.bias.fill_(9.0)  # biases are left out
+        net.tracker.weight.fill_(3e-9)
+        net.tracker.bias.fill_(0.1)
+    return net
+
+
+def test_largest_weights_are_per_part_and_leave_biases_out() -> None:
+    assert largest_weights(_parts()) == pytest.approx({"encoder": 0.5, "tracker": 3e-9})
+
+
+def test_weight_watch_logs_every_log_step_and_warns_once_per_collapsed_part(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    logged: list[dict[str, float]] = []
+    module = SimpleNamespace(
+        net=_parts(), cfg={"optim": {"lr": 1e-3, "weight_decay": 4e-4}}, log_dict=logged.append
+    )
+    watch = WeightWatch(threshold=1e-6)
+    with caplog.at_level(logging.WARNING, logger="vo.callbacks"):
+        for step in (10, 15, 20):
+            watch.on_train_batch_end(
+                SimpleNamespace(global_step=step, log_every_n_steps=10), module
+            )
+    assert (
+        logged
+        == [{"weights/encoder_max_abs": 0.5, "weights/tracker_max_abs": pytest.approx(3e-9)}] * 2
+    )
+    warnings = [r.getMessage() for r in caplog.records]
+    assert warnings == [
+        "step 10: the network's tracker has decayed to zero (largest weight 3e-09 < 1e-06), so "
+        "its output no longer depends on the images. The loss gradient reaching it is weaker "
+        "than the weight decay's pull (optim.weight_decay=0.0004 at optim.lr=0.001): lower "
+        "optim.weight_decay (0 for short runs) or optim.lr"
+    ]
+
+
+def test_weight_watch_is_on_by_default_and_off_with_null(tmp_path: Path) -> None:
+    watches = [c for c in build_callbacks(_cfg(tmp_path), tmp_path) if isinstance(c, WeightWatch)]
+    assert len(watches) == 1 and watches[0].threshold == 1e-6
+    off = build_callbacks(_cfg(tmp_path, "callbacks.weight_watch=null"), tmp_path)
+    assert not [c for c in off if isinstance(c, WeightWatch)]

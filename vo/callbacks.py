@@ -10,10 +10,14 @@ the monitored metric (a monitored `ModelCheckpoint` holds every save back until 
 exists, i.e. until the first validation), and the best checkpoints by ``monitor``, ranked
 after each validation. Both write through `AtomicCheckpointIO`, so a kill or a full disk
 never leaves a damaged file in place of the previous one.
+
+`WeightWatch` logs each network part's largest weight and warns when a part has decayed
+to zero (a network that can only predict its biases).
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import random
 from dataclasses import dataclass
@@ -32,6 +36,8 @@ from vo.checkpoints import read_checkpoint
 from vo.errors import ConfigError
 from vo.files import atomic_write
 from vo.registry import LOGGERS
+
+log = logging.getLogger(__name__)
 
 WANDB_MODES = ("offline", "online", "disabled", "shared")
 """Values of ``logger.wandb.mode`` / ``WANDB_MODE`` that wandb accepts."""
@@ -213,9 +219,64 @@ class TrainingStarted(Callback):
         self.started = True
 
 
+def largest_weights(net: torch.nn.Module) -> dict[str, float]:
+    """``{part: max |w|}`` over the weight matrices and kernels (parameters of 2 or more
+    dimensions; biases and norm scales are left out) of each direct child of ``net``
+    that has any, e.g. ``encoder``, ``tracker``, ``refiner``, ``attention``."""
+    out: dict[str, float] = {}
+    for name, part in net.named_children():
+        weights = [p.detach().abs().max() for p in part.parameters() if p.dim() >= 2]
+        if weights:
+            out[name] = float(torch.stack(weights).max())
+    return out
+
+
+class WeightWatch(Callback):
+    """Logs ``weights/<part>_max_abs`` of the network's parts every ``log_every_n_steps``
+    steps and warns once per part whose weights all fell below ``threshold``.
+
+    Adam's coupled L2 decay (``optim.weight_decay``) pulls every weight towards zero by about
+    ``lr`` a step wherever the loss gradient is weaker than the decay term. Then the part's
+    weights vanish, the network predicts its biases (a constant motion), and the loss still
+    looks plausible: all 18 room runs of an earlier ablation benchmark (lr 1e-3, weight decay
+    4e-4) ended with encoder weights of 1e-15 to 1e-8 and nothing in their logs said so.
+
+    Args:
+        threshold: a part whose largest weight is below this is reported as collapsed.
+    """
+
+    def __init__(self, threshold: float) -> None:
+        self.threshold = threshold
+        self.warned: set[str] = set()
+
+    def on_train_batch_end(
+        self, trainer: L.Trainer, pl_module: L.LightningModule, *args: Any, **kwargs: Any
+    ) -> None:
+        if trainer.global_step % max(trainer.log_every_n_steps, 1) != 0:
+            return
+        largest = largest_weights(pl_module.net)
+        pl_module.log_dict({f"weights/{name}_max_abs": v for name, v in largest.items()})
+        optim = pl_module.cfg.get("optim", {})
+        for name, value in largest.items():
+            if value < self.threshold and name not in self.warned:
+                self.warned.add(name)
+                log.warning(
+                    "step %d: the network's %s has decayed to zero (largest weight %.3g < %g), "
+                    "so its output no longer depends on the images. The loss gradient reaching "
+                    "it is weaker than the weight decay's pull (optim.weight_decay=%s at "
+                    "optim.lr=%s): lower optim.weight_decay (0 for short runs) or optim.lr",
+                    trainer.global_step,
+                    name,
+                    value,
+                    self.threshold,
+                    optim.get("weight_decay"),
+                    optim.get("lr"),
+                )
+
+
 def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
     """Checkpointing (``last.ckpt`` every ``every_n_train_steps`` steps, plus the best by
-    ``monitor`` after each validation), LR monitor and RNG state."""
+    ``monitor`` after each validation), LR monitor, RNG state and `WeightWatch`."""
     options = cfg.get("callbacks") or {}
     ckpt = dict(options.get("checkpoint") or {})
     folder = run_dir / "checkpoints"
@@ -249,6 +310,8 @@ def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
         )
     if options.get("lr_monitor", True) and cfg.get("logger"):
         callbacks.append(LearningRateMonitor(logging_interval="step"))
+    if options.get("weight_watch") is not None:
+        callbacks.append(WeightWatch(**options["weight_watch"]))
     return callbacks
 
 

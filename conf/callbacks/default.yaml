@@ -15,3 +15,9 @@ checkpoint:
   save_top_k: 1
 # Log the learning rate every step.
 lr_monitor: true
+# Log weights/<part>_max_abs (encoder, tracker, refiner, attention) every
+# trainer.log_every_n_steps steps and warn when a part's weights have decayed to zero
+# (vo.callbacks.WeightWatch); null turns it off.
+weight_watch:
+  # A part whose largest weight is below this is reported as collapsed.
+  threshold: 1.0e-6

@@ -104,6 +104,10 @@ def test_tensorboard_holds_scalars_statistics_and_trajectory_image(sweep: Path, 
         assert scalars[tag][-1].step == 2
         assert scalars[tag][-1].value == pytest.approx(value, rel=1e-6)
     assert len(scalars["train/loss"]) == 2
+    # vo.callbacks.WeightWatch: each part's largest weight, logged with the training scalars.
+    for part in ("encoder", "tracker", "refiner"):
+        assert len(scalars[f"weights/{part}_max_abs"]) == 2
+        assert scalars[f"weights/{part}_max_abs"][-1].value > 1e-3
     assert scalars["val/memory_slots"][-1].value == MEAN_SLOTS
     assert scalars["val/memory_stored"][-1].value == 1.0
     entropy = scalars["val/attention_entropy"][-1].value
