@@ -53,11 +53,15 @@ val:
 report: true
 
 # The embedded default is small enough for 2 CPU cores: FlowNetS at an eighth of its
-# channels (the paper's full width is `model.encoder.width=1.0`, see kitti_paper) and
-# five-frame windows (paper: 11). A step takes about 0.3 s on 2 cores, so 1500 steps
-# (trainer/default.yaml) train in about 7 minutes. The learning rate is higher than the
-# paper's 1e-4 and halves every 600 steps, so the short run both learns fast and settles
-# (at 1e-3 without decay the held-out drift swung by +-15 points between validations).
+# channels (the paper's full width is `model.encoder.width=1.0`, see kitti_paper),
+# five-frame windows (paper: 11) of every second frame (conf/data/synthetic.yaml) and
+# 1200 steps (trainer/default.yaml) of about 0.16 s, about 3.5 minutes in bf16. The learning rate is ten times the
+# paper's 1e-4 and halves every 480 steps, so the short run both learns fast and settles.
+# No weight decay (paper: 4e-4, which kitti_paper/tum_paper keep): Adam's L2 decay moves a
+# weight by about lr a step wherever the loss gradient is weaker, and at this lr it zeroed
+# whole encoders (the ablation benchmark's room runs, vo.callbacks.WeightWatch). Chosen on
+# generator seed 1's scenes (12 sequences, 6 held out; seeds 1-3, README "Quick start"):
+# held-out t_rel 23.9 +- 2.0 % at stride 2 without decay.
 data:
   seq_len: 5
 model:
@@ -65,7 +69,8 @@ model:
     width: 0.125
 optim:
   lr: 1.0e-3
-  step_size: 600
+  step_size: 480
+  weight_decay: 0.0
 
 hydra:
   # No .hydra/ written by Hydra before the run starts: it would rewrite another run's before

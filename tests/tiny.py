@@ -18,6 +18,9 @@ TINY: list[str] = [
     "data.persistent_workers=false",
     "model.encoder.width=0.0625",
     "data.held_out=1",
+    # Consecutive frames (the synthetic default takes every second): 24-frame sequences
+    # then give the windows the tests count.
+    "data.stride=1",
     "model.tracker.hidden_channels=16",
     "model.tracker.head_channels=16",
     "model.refiner.head_channels=16",

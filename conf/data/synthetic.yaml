@@ -29,8 +29,10 @@ val_sequences: null
 test_sequences: null
 # Frames per window.
 seq_len: 11
-# Take every stride-th frame.
-stride: 1
+# Take every stride-th frame. 2: at 384 px a street frame turns the view by about 1.5 px,
+# and from consecutive frames fewer runs learned the turns (README, "Quick start"); two
+# frames apart a pair moves the image about as much as a KITTI pair at 1241 px.
+stride: 2
 # Network input height in pixels (small so that the default trains on a CPU).
 height: 128
 # Network input width in pixels.

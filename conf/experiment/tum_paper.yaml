@@ -23,6 +23,9 @@ model:
     width: 1.0
 optim:
   lr: 1.0e-4
+  # The paper's L2 weight decay again: conf/train.yaml's CPU default (0) is merged after
+  # the group.
+  weight_decay: 4.0e-4
   step_size: 60000
   gamma: 0.5
 trainer:

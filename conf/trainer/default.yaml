@@ -6,11 +6,11 @@ devices: 1
 # Machines (nodes) in the job.
 num_nodes: 1
 # Optimiser steps to train for (paper: 150000 at batch 4).
-max_steps: 1500
+max_steps: 1200
 # Upper bound on epochs; -1 leaves the length to max_steps.
 max_epochs: -1
 # Validate every this many training batches (an int), or a fraction of an epoch.
-val_check_interval: 500
+val_check_interval: 400
 # Validate after every epoch only when val_check_interval divides it; null: by steps.
 check_val_every_n_epoch: null
 # Log training scalars every this many steps.

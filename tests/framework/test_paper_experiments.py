@@ -38,6 +38,14 @@ def test_paper_experiments_clip_no_gradients(experiment: str, tmp_path: Path) ->
 
 
 @pytest.mark.parametrize("experiment", PAPER)
+def test_paper_experiments_use_the_papers_adam(experiment: str, tmp_path: Path) -> None:
+    assert compose_train([], tmp_path).optim.weight_decay == 0.0  # the CPU default decays none
+    optim = _paper(experiment, tmp_path, "model.encoder.pretrained=scratch").optim
+    assert (optim.lr, optim.weight_decay, optim.step_size, optim.gamma) == (1e-4, 4e-4, 60000, 0.5)
+    assert list(optim.betas) == [0.9, 0.99]
+
+
+@pytest.mark.parametrize("experiment", PAPER)
 def test_paper_experiments_without_pretrained_stop_naming_the_key(
     experiment: str, tmp_path: Path
 ) -> None:
