@@ -15,6 +15,8 @@ the environment does this for torch tensors, so they are checked against
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 from torch import Tensor
 
@@ -27,6 +29,15 @@ NEAR_PI_COS = -0.5
 """``so3_log`` reads the axis from the symmetric part of ``R`` when ``cos(angle)`` is
 below this (angle > 120 deg): there ``sin(angle)`` gets small and the antisymmetric
 part alone loses relative precision."""
+
+
+def full_precision(device: torch.device) -> contextlib.AbstractContextManager[None]:
+    """A region where autocast is off on ``device``, so pose arithmetic runs in its inputs'
+    dtype (float32) even inside a bf16 autocast region, whose matmuls would round a 2.5 m
+    step to 1 cm; a no-op on devices without autocast (``meta``, where FLOPs are counted)."""
+    if torch.amp.is_autocast_available(device.type):
+        return torch.autocast(device_type=device.type, enabled=False)
+    return contextlib.nullcontext()
 
 
 def _check_last(x: Tensor, shape: tuple[int, ...], name: str) -> None:

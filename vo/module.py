@@ -33,7 +33,7 @@ from torchmetrics import MeanMetric
 
 from vo.callbacks import log_figure
 from vo.errors import ConfigError, VOError
-from vo.geometry import targets_from_poses, vec_to_pose
+from vo.geometry import full_precision, targets_from_poses, vec_to_pose
 from vo.metrics.torchmetrics import ScoreMetric
 from vo.models.network import BeyondTrackingNet, NetworkOutput, build_network
 from vo.plots import plot_trajectory
@@ -158,7 +158,7 @@ class VOModule(L.LightningModule):
         # Targets and loss in float32 under bf16 autocast too: the pose products would run
         # in bf16 and round the targets by about 0.4 % (a 2.5 m step by 1 cm), and the
         # network's pose vectors are float32 already (`vo.models.pose_head.regress`).
-        with torch.autocast(device_type=output.rel.device.type, enabled=False):
+        with full_precision(output.rel.device):
             target_rel, target_abs = targets_from_poses(batch["poses"])
             return output, self.criterion(output, target_rel, target_abs)
 

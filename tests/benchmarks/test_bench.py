@@ -343,8 +343,10 @@ def test_bf16_and_channels_last_also_run_on_the_cpu() -> None:
     conv = next(m for m in net.modules() if isinstance(m, torch.nn.Conv2d))
     assert conv.weight.is_contiguous(memory_format=torch.channels_last)
     with autocast(options):
-        assert net(inputs.images).rel.dtype == torch.bfloat16
-    assert net(inputs.images).rel.dtype == torch.float32
+        # The convolutions run in bf16; the pose vectors stay float32 (pose_head.regress).
+        assert net.encode(inputs.images).dtype == torch.bfloat16
+        assert net(inputs.images).rel.dtype == torch.float32
+    assert net.encode(inputs.images).dtype == torch.float32
     records = list(bench_model(options))
     assert [r["bench"] for r in records] == [
         "model/default/full",

@@ -55,7 +55,9 @@ def test_windows_match_the_written_poses(generated: VODataModule) -> None:
     first_of_seq = dataset.sequence_ranges()[1].start
     sample = dataset[first_of_seq + 3]
     idx = sample["frame_idx"].numpy()
-    assert idx.tolist() == [3, 4, 5, 6] and sample["images"].shape == (4, 3, 32, 64)
+    # Every stride-th frame from the window's start (conf/data/synthetic.yaml: 2).
+    assert generated.cfg["stride"] == 2
+    assert idx.tolist() == [3, 5, 7, 9] and sample["images"].shape == (4, 3, 32, 64)
     expect = np.linalg.inv(poses[3]) @ poses[idx]
     np.testing.assert_allclose(sample["poses"].numpy(), expect, atol=1e-5)
 
@@ -69,7 +71,9 @@ def test_validation_chains_into_the_sequence(generated: VODataModule) -> None:
     ]
     idx, chained = chain_windows(windows)
     truth = generated.sequence_trajectory("val", name)
-    assert idx.tolist() == list(range(14)) and len(truth) == 14
+    # The validation trajectory is every second frame of the sequence (data.stride 2).
+    assert idx.tolist() == list(range(0, 14, 2)) and len(truth) == 7
+    assert generated.sequence_frame_idx("val", name).tolist() == idx.tolist()
     np.testing.assert_allclose(chained, np.linalg.inv(truth.poses[0]) @ truth.poses, atol=1e-4)
 
 

@@ -50,7 +50,7 @@ from torch import Tensor, nn
 from torch.profiler import record_function
 
 from vo.errors import ConfigError
-from vo.geometry import integrate, pose_to_vec, vec_to_pose
+from vo.geometry import full_precision, integrate, pose_to_vec, vec_to_pose
 from vo.models.attention import AttentionResult
 from vo.models.convlstm import LSTMState
 from vo.models.memory import MemoryPolicy, MemoryState, empty_memory
@@ -273,7 +273,7 @@ class BeyondTrackingNet(nn.Module):
                 hidden, rel = torch.stack(outs, 1), torch.stack(rels, 1)
             # Integrated in float32 even under autocast, whose matmuls would run in bf16
             # (`vo.models.pose_head.regress`).
-            with torch.autocast(device_type=rel.device.type, enabled=False):
+            with full_precision(rel.device):
                 poses = integrate(vec_to_pose(rel), state.pose)
         return TrackOutput(hidden, rel, poses, tracker_state)
 

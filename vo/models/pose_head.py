@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import torch
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
+from vo.geometry import full_precision
 from vo.models.init import LEAKY_SLOPE, init_conv
 
 OUTPUT_STD = 0.01
@@ -30,7 +30,7 @@ def regress(layer: nn.Module, x: Tensor) -> Tensor:
         ``(..., 6)`` pose vector ``[t (m), w (rad)]`` in the weights' dtype.
     """
     dtype = next(layer.parameters()).dtype
-    with torch.autocast(device_type=x.device.type, enabled=False):
+    with full_precision(x.device):
         return layer(x.to(dtype))
 
 
