@@ -33,6 +33,13 @@ model:
   encoder:
     # Required: a FlowNetS checkpoint of this width from vo.pretrain_flow (see above).
     pretrained: ???
+optim:
+  # Halve the learning rate (conf/train.yaml: 1e-3) once, at step 600.
+  step_size: 600
+  # No weight decay. With the paper's 4e-4 (Adam's L2) at lr 1e-3, all 18 room runs of the
+  # first benchmark run ended with encoder weights of 1e-15 to 1e-8 (predicting a
+  # constant), while the street runs kept theirs (README, "Ablation benchmark").
+  weight_decay: 0.0
 trainer:
   max_steps: 1000
   # One validation, at the end (its numbers are the run's results.json).
