@@ -370,6 +370,14 @@ FIELDS: tuple[Field, ...] = (
     Field("trainer.enable_progress_bar", bool, optional=True),
     Field("trainer.use_distributed_sampler", bool, optional=True),
     Field("trainer.sync_batchnorm", bool, optional=True),
+    Field(
+        "callbacks.weight_watch.threshold",
+        float,
+        0,
+        low_open=True,
+        why="a weight magnitude below which a network part counts as collapsed",
+        optional=True,
+    ),
 )
 """The fields whose type and range `validate` checks. A section that the config lacks
 (``optim``, ``trainer``: an evaluation's) is skipped, and so is an ``optional`` key it lacks."""

@@ -129,6 +129,11 @@ def test_unknown_plugin_lists_choices(tmp_path: Path) -> None:
         (["optim.lr=abc"], "optim.lr='abc' is not a number; set optim.lr to a number > 0"),
         (["optim.lr=0"], "optim.lr=0: the learning rate must be positive"),
         (["optim.weight_decay=abc"], "optim.weight_decay='abc' is not a number"),
+        (
+            ["callbacks.weight_watch.threshold=0"],
+            "callbacks.weight_watch.threshold=0: a weight magnitude below which a network part "
+            "counts as collapsed",
+        ),
         (["optim.step_size=1e3"], "optim.step_size=1000.0 is not an integer"),
         (["optim.betas=[0.9]"], r"optim.betas=[0.9]: expected two numbers in [0, 1)"),
         (["data.batch_size=abc"], "data.batch_size='abc' is not an integer; set "
