@@ -18,10 +18,11 @@ log_every_n_steps: 10
 # 32-true, bf16-mixed (GPU), 16-mixed ... or bf16-auto: bf16-mixed on an accelerator and on
 # a CPU with AMX-bf16 or AVX512-BF16 (Linux /proc/cpuinfo flags), else 32-true; the log says
 # which and why, and the run's config.yaml stores the choice (vo.config.select_precision).
-# bf16-auto is the default: on this project's 2-core AMX CPU the embedded default trained
-# 1.1x faster (251-258 s against 281-284 s a run) and, over seeds 42-44, no worse on held-out
-# t_rel (49.1 +- 5.5 % against 61.5 +- 19.5 % in float32) or ATE (14.5 +- 1.1 m against
-# 18.5 +- 5.9 m); set 32-true for float32 everywhere.
+# bf16-auto is the default: on this project's 2-core AMX CPU the embedded default of then
+# (1500 steps of consecutive frames) trained 1.1x faster (251-258 s against 281-284 s a
+# run) and, over seeds 42-44, no worse on held-out t_rel (49.1 +- 5.5 % against
+# 61.5 +- 19.5 % in float32) or ATE (14.5 +- 1.1 m against 18.5 +- 5.9 m); set 32-true for
+# float32 everywhere. Pose vectors and the loss stay float32 (vo.geometry.full_precision).
 precision: bf16-auto
 # Clip the global gradient norm (0 or null disables).
 gradient_clip_val: 1.0
