@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-import tomllib
 
 from tests.commands import REPO
 from vo.errors import EXIT_BAD_INPUT, HINT

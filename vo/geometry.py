@@ -33,8 +33,8 @@ part alone loses relative precision."""
 
 def full_precision(device: torch.device) -> contextlib.AbstractContextManager[None]:
     """A region where autocast is off on ``device``, so pose arithmetic runs in its inputs'
-    dtype (float32) even inside a bf16 autocast region, whose matmuls would round a 2.5 m
-    step to 1 cm; a no-op on devices without autocast (``meta``, where FLOPs are counted)."""
+    dtype (float32) even inside a bf16 autocast region, whose matmuls would put a 2.5 m step
+    on a 1.6 cm grid; a no-op on devices without autocast (``meta``, where FLOPs are counted)."""
     if torch.amp.is_autocast_available(device.type):
         return torch.autocast(device_type=device.type, enabled=False)
     return contextlib.nullcontext()

@@ -29,9 +29,11 @@ val_sequences: null
 test_sequences: null
 # Frames per window.
 seq_len: 11
-# Take every stride-th frame. 2: at 384 px a street frame turns the view by about 1.5 px,
-# and from consecutive frames fewer runs learned the turns (README, "Quick start"); two
-# frames apart a pair moves the image about as much as a KITTI pair at 1241 px.
+# Take every stride-th frame. 2: at 384 px a street frame turns the view by about 1.5 px;
+# two frames apart a pair moves the image about as much as a KITTI pair at 1241 px. On
+# generator seed 1's scenes (seeds 1-3) stride 2 against 1: per-frame yaw correlation
+# 0.89-0.92 against 0.80-0.81, r_rel -3.6 deg/100 m [-7.0, -0.1], t_rel -5.1 points
+# [-18.3, 8.0] (not significant; README, "Quick start").
 stride: 2
 # Network input height in pixels (small so that the default trains on a CPU).
 height: 128

@@ -17,10 +17,10 @@ def regress(layer: nn.Module, x: Tensor) -> Tensor:
     """``layer(x)`` in its weights' precision whatever autocast says: the pose 6-vector's
     last layer (float32 weights give float32 poses under bf16 autocast).
 
-    Under bf16 autocast a linear layer returns bf16, whose 8-bit mantissa rounds a 2.5 m
-    street step to 1.6 cm and a 30 mm room step to 0.1 mm: steps below what the loss must
-    resolve, and errors that integration then accumulates. The layer is one small matmul,
-    so float32 costs nothing measurable.
+    Under bf16 autocast a linear layer returns bf16, whose 8-bit significand puts a 2.5 m
+    street step on a 1.6 cm grid and a 30 mm room step on a 0.1 mm one: finer than that
+    the loss cannot resolve, and integration accumulates the rounding. The layer is one
+    ``(F, 6)`` matmul, so float32 adds one tiny op to the step.
 
     Args:
         layer: the output layer (``... -> 6``).
