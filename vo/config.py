@@ -356,6 +356,13 @@ FIELDS: tuple[Field, ...] = (
         "optim.lr", float, 0, why="the learning rate must be positive (paper: 1e-4)", low_open=True
     ),
     Field("optim.weight_decay", float, 0, why="weight decay cannot be negative"),
+    Field(
+        "optim.encoder_lr_scale",
+        float,
+        0,
+        why="the encoder's learning rate is lr times this factor (0 freezes it)",
+        optional=True,
+    ),
     Field("optim.step_size", int, 1, why="the StepLR period is counted in optimiser steps"),
     Field("optim.gamma", float, 0, 1, why="the StepLR factor multiplies the learning rate"),
     # trainer (training configs): the numeric and boolean lightning.Trainer arguments that the

@@ -55,6 +55,26 @@ class NonFiniteLossError(VOError, FloatingPointError):
     """The loss of a training batch was NaN or infinite."""
 
 
+def parameter_groups(
+    module: nn.Module, encoder: nn.Module, lr: float, encoder_lr_scale: float
+) -> list[dict[str, Any]]:
+    """The optimiser's parameter groups: the encoder at ``lr * encoder_lr_scale``, the rest
+    of ``module`` (tracker, memory, attention, refiner, a loss's own parameters) at ``lr``.
+
+    At a scale of 1 it is one group, as before the scale existed, so that a checkpoint's
+    optimiser state from then still resumes. StepLR scales both rates alike.
+    """
+    if encoder_lr_scale == 1.0:
+        return [{"params": list(module.parameters()), "lr": lr}]
+    own = {id(p) for p in encoder.parameters()}
+    rest = [p for p in module.parameters() if id(p) not in own]
+    groups = [
+        {"params": list(encoder.parameters()), "lr": lr * encoder_lr_scale, "name": "encoder"},
+        {"params": rest, "lr": lr, "name": "rest"},
+    ]
+    return [group for group in groups if group["params"]]
+
+
 def window_poses(output: NetworkOutput) -> torch.Tensor:
     """Absolute window poses with the first frame's identity prepended.
 
@@ -321,7 +341,9 @@ class VOModule(L.LightningModule):
         # Not fused: Lightning's mixed-precision plugin refuses gradient clipping with a fused
         # optimiser, and the fused kernel would save only about 5% of a CPU step.
         optimizer = torch.optim.Adam(
-            self.parameters(),
+            parameter_groups(
+                self, self.net.encoder, optim["lr"], optim.get("encoder_lr_scale", 1.0)
+            ),
             lr=optim["lr"],
             betas=tuple(optim["betas"]),
             weight_decay=optim["weight_decay"],
