@@ -24,11 +24,17 @@ encoder:
   batch_norm: true
 # The rendered pairs (vo.data.flow.ensure_flow_set): generated on first use, then reused.
 flow_set:
-  # The set's folder, named by its sizes (another `layouts` needs another root: the folder's
-  # manifest is checked and a set with other parameters is refused, never overwritten).
-  root: ${paths.cache_dir}/flow/v1_n${.scenes}_f${.frames}_s${.seed}_${.width}x${.height}
-  # Scene kinds: kitti (streets, car motion) and/or tum (rooms, hand-held motion).
-  layouts: [kitti, tum]
+  # The set's folder, named by its layouts and sizes (the folder's manifest is checked: a
+  # set with other parameters is refused, never overwritten).
+  root: ${paths.cache_dir}/flow/v1_${vo.join:${.layouts}}_n${.scenes}_f${.frames}_s${.seed}_${.width}x${.height}
+  # Scene kinds: kitti (streets, car motion) and/or tum (rooms, hand-held motion). One kind
+  # per encoder: in one set the rooms are not learned and the streets less well. At 64x192
+  # (10 scenes each, 3000 steps), held-out EPE against zero flow's, frame gap 1: streets
+  # alone 1.14 px (4.25), rooms alone 7.44 px (12.76); both in one set: streets 1.68 px
+  # (weight decay 0; 2.41 with 4e-4), rooms 12.62 px (zero flow: 12.76). Room pairs move
+  # far more (mean 12.8 px a frame at 192 px wide, streets 4.3). Pretrain `[tum]` for a room
+  # training (`bench=rooms`).
+  layouts: [kitti]
   # Scenes per layout; the last `held_out` of each are only scored.
   scenes: 8
   # Frames per scene (10 Hz: streets 0.5-1.2 m a frame, rooms about 3 cm).
@@ -51,7 +57,8 @@ steps: 2000
 lr: 1.0e-3
 # Steps between halvings of the learning rate.
 step_size: 800
-# L2 weight decay (FlowNetPytorch's 4e-4).
+# L2 weight decay (FlowNetPytorch's 4e-4). Unlike the pose training's (conf/train.yaml), it
+# does no harm here: streets alone learn the same with 4e-4 and 0 (held-out EPE 2.46 / 2.54 px).
 weight_decay: 4.0e-4
 # bf16-auto: bf16 autocast on a CPU with AMX-bf16/AVX512-BF16 or on CUDA, else float32;
 # bf16-mixed: bf16 autocast; 32-true: float32.

@@ -25,7 +25,7 @@ from typing import Any
 
 import hydra
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader
 
 from vo.config import PRECISION_AUTO, select_precision, to_plain
@@ -37,6 +37,10 @@ from vo.inference import resolve_device
 from vo.models.flow_decoder import DIV_FLOW, FlowNetS, endpoint_error, multiscale_epe
 
 log = logging.getLogger(__name__)
+
+# ``${vo.join:${.layouts}}`` in conf/pretrain_flow.yaml names a flow set's folder by its
+# layouts, so a set of other layouts gets its own folder instead of a refusal.
+OmegaConf.register_new_resolver("vo.join", lambda items: "-".join(map(str, items)), replace=True)
 
 PRECISIONS = (PRECISION_AUTO, "bf16-mixed", "32-true")
 

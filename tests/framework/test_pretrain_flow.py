@@ -59,3 +59,16 @@ def test_every_layout_keeps_training_scenes() -> None:
     assert split_scenes(names, 1) == (["kitti_00", "kitti_01", "tum_00"], ["kitti_02", "tum_01"])
     with pytest.raises(ConfigError, match=r"flow_set.held_out=2: expected 1..1 of the 2 tum"):
         split_scenes(names, 2)
+
+
+def test_a_flow_set_of_other_layouts_gets_its_own_folder(tmp_path: Path) -> None:
+    roots = {
+        layouts: compose_pretrain([f"flow_set.layouts={layouts}"], tmp_path).flow_set.root
+        for layouts in ("[kitti]", "[tum]", "[kitti,tum]")
+    }
+    cache = tmp_path / "cache" / "flow"
+    assert roots == {
+        "[kitti]": f"{cache}/v1_kitti_n8_f40_s1000_384x128",
+        "[tum]": f"{cache}/v1_tum_n8_f40_s1000_384x128",
+        "[kitti,tum]": f"{cache}/v1_kitti-tum_n8_f40_s1000_384x128",
+    }
