@@ -61,7 +61,8 @@ report: true
 # decay moves a weight by about lr a step wherever the loss gradient is weaker, and at this
 # lr it zeroed whole encoders (the ablation benchmark's room runs, vo.callbacks.WeightWatch).
 # Chosen on generator seed 1's scenes (12 sequences, 6 held out; seeds 1-3, README "Quick
-# start"): held-out t_rel 23.9 +- 2.0 % at stride 2 without decay.
+# start"): held-out t_rel 23.9 +- 2.0 % at stride 2 without decay; then 24 training
+# sequences instead of 6 (conf/data/synthetic.yaml: ATE 12.3 +- 4.7 m against 16.5 +- 0.6).
 data:
   seq_len: 5
 model:
