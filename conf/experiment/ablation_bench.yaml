@@ -1,18 +1,23 @@
 # @package _global_
 # The ablation benchmark (issue: an ablation that can resolve an ordering): the paper's four
 # variants plus the full model with causal memory scope and a DeepVO-style baseline, on the
-# synthetic street set and the room set (conf/bench/), three seeds each: 6 x 2 x 3 = 36 runs.
+# synthetic street set (bench=street, the default) or the room set (bench=rooms; conf/bench/),
+# three seeds each: 6 x 3 = 18 runs per set.
 # Images are 64x192, every third frame, runs 1000 steps from an encoder pretrained on
-# rendered optical flow (the paper pretrains on FlyingChairs), which is required:
+# rendered optical flow of the set's own kind of scene (the paper pretrains on FlyingChairs;
+# one encoder for both kinds learns neither flow well, conf/pretrain_flow.yaml), which is
+# required; so each set is its own sweep:
 #   python -m vo.pretrain_flow flow_set.height=64 flow_set.width=192 flow_set.scenes=10 \
-#       steps=3000 step_size=1200 batch_size=16 out=<flownets.pth>
-#   python -m vo.train -m +experiment=ablation_bench model.encoder.pretrained=<flownets.pth>
+#       steps=3000 step_size=1200 batch_size=16 out=<streets.pth>
+#   python -m vo.pretrain_flow flow_set.layouts=[tum] flow_set.height=64 flow_set.width=192 \
+#       flow_set.scenes=10 steps=3000 step_size=1200 batch_size=16 out=<rooms.pth>
+#   python -m vo.train -m +experiment=ablation_bench bench=street model.encoder.pretrained=<streets.pth>
+#   python -m vo.train -m +experiment=ablation_bench bench=rooms model.encoder.pretrained=<rooms.pth>
 #   python tools/collect_results.py <the multirun folder> --mean-over seed
 # These settings were chosen on generator seed 1's sets (data.seed=1: other scenes); the
 # benchmark reports on seed 0's held-out sequences (README, "Ablation benchmark", which also
-# has its measured time: 74 min 50 s for the 36 runs on 2 cores, plus the pretraining).
-# One set or other seeds: add `bench=street` or `seed=4,5,6` (a command-line sweep replaces
-# the one below).
+# has its measured times on 2 cores, about 32 min per set plus 4.5 min per pretraining).
+# Other seeds: add `seed=4,5,6` (a command-line sweep replaces the one below).
 defaults:
   - /bench: street
 experiment: ablation_bench
@@ -36,6 +41,12 @@ model:
 optim:
   # Halve the learning rate (conf/train.yaml: 1e-3) once, at step 600.
   step_size: 600
+  # The pretrained encoder learns at a tenth of the rate, so its flow features survive the
+  # first steps. Generator seed 1's street set, full variant, seeds 1-3, streets-only flow
+  # encoder: t_rel 14.7 / 17.4 / 12.1 % against 14.0 / 25.2 / 17.3 at the full rate, ATE
+  # 8.4 / 8.0 / 7.1 m against 8.9 / 13.7 / 10.8 (paired -3.3 [-9.7, 3.1]), speed correlation
+  # 0.70-0.78 against 0.47-0.64.
+  encoder_lr_scale: 0.1
   # No weight decay. With the paper's 4e-4 (Adam's L2) at lr 1e-3, all 18 room runs of the
   # first benchmark run ended with encoder weights of 1e-15 to 1e-8 (predicting a
   # constant), while the street runs kept theirs (README, "Ablation benchmark").
@@ -50,6 +61,5 @@ callbacks:
 hydra:
   sweeper:
     params:
-      bench: street,rooms
       variant: full,causal,tracking,temp,spat,deepvo
       seed: 1,2,3
