@@ -55,7 +55,7 @@ report: true
 # The embedded default is small enough for 2 CPU cores: FlowNetS at an eighth of its
 # channels (the paper's full width is `model.encoder.width=1.0`, see kitti_paper),
 # five-frame windows (paper: 11) of every second frame (conf/data/synthetic.yaml) and 1200
-# steps (trainer/default.yaml): about 3 min 10 s in bf16 on 2 cores. The learning rate is
+# steps (trainer/default.yaml): about 3 min 37 s in bf16 on 2 cores. The learning rate is
 # ten times the paper's 1e-4 and halves every 480 steps, so the short run both learns fast
 # and settles. No weight decay (paper: 4e-4, which kitti_paper/tum_paper keep): Adam's L2
 # decay moves a weight by about lr a step wherever the loss gradient is weaker, and at this
