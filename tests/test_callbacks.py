@@ -125,3 +125,17 @@ def test_weight_watch_is_on_by_default_and_off_with_null(tmp_path: Path) -> None
     assert len(watches) == 1 and watches[0].threshold == 1e-6
     off = build_callbacks(_cfg(tmp_path, "callbacks.weight_watch=null"), tmp_path)
     assert not [c for c in off if isinstance(c, WeightWatch)]
+
+
+def test_weight_watch_takes_its_default_threshold_and_refuses_unknown_keys(
+    tmp_path: Path,
+) -> None:
+    cfg = _cfg(tmp_path)
+    cfg["callbacks"]["weight_watch"] = {}  # a user's callbacks config that sets no threshold
+    (watch,) = [c for c in build_callbacks(cfg, tmp_path) if isinstance(c, WeightWatch)]
+    assert watch.threshold == 1e-6
+    cfg["callbacks"]["weight_watch"] = {"treshold": 1e-3}
+    with pytest.raises(
+        ConfigError, match=r"callbacks.weight_watch has unknown key\(s\) \['treshold'\]"
+    ):
+        build_callbacks(cfg, tmp_path)

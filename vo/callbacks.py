@@ -219,6 +219,13 @@ class TrainingStarted(Callback):
         self.started = True
 
 
+COLLAPSED = 1e-6
+"""`WeightWatch`'s default threshold: a part whose largest weight is below it has collapsed."""
+
+WEIGHT_WATCH_KEYS = frozenset({"threshold"})
+"""The keys of ``callbacks.weight_watch`` (`WeightWatch`'s arguments)."""
+
+
 def largest_weights(net: torch.nn.Module) -> dict[str, float]:
     """``{part: max |w|}`` over the weight matrices and kernels (parameters of 2 or more
     dimensions; biases and norm scales are left out) of each direct child of ``net``
@@ -245,7 +252,7 @@ class WeightWatch(Callback):
         threshold: a part whose largest weight is below this is reported as collapsed.
     """
 
-    def __init__(self, threshold: float) -> None:
+    def __init__(self, threshold: float = COLLAPSED) -> None:
         self.threshold = threshold
         self.warned: set[str] = set()
 
@@ -310,8 +317,16 @@ def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
         )
     if options.get("lr_monitor", True) and cfg.get("logger"):
         callbacks.append(LearningRateMonitor(logging_interval="step"))
-    if options.get("weight_watch") is not None:
-        callbacks.append(WeightWatch(**options["weight_watch"]))
+    watch = options.get("weight_watch")
+    if watch is not None:
+        unknown = sorted(set(watch) - WEIGHT_WATCH_KEYS)
+        if unknown:
+            raise ConfigError(
+                f"callbacks.weight_watch has unknown key(s) {unknown}; expected "
+                f"{sorted(WEIGHT_WATCH_KEYS)} (threshold: a weight magnitude > 0), or "
+                "callbacks.weight_watch=null to turn the watch off"
+            )
+        callbacks.append(WeightWatch(**watch))
     return callbacks
 
 
