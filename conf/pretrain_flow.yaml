@@ -29,7 +29,7 @@ flow_set:
   root: ${paths.cache_dir}/flow/v1_${vo.join:${.layouts}}_n${.scenes}_f${.frames}_s${.seed}_${.width}x${.height}
   # Scene kinds: kitti (streets, car motion) and/or tum (rooms, hand-held motion). One kind
   # per encoder: in one set the rooms are not learned and the streets less well. At 64x192
-  # (10 scenes each, 3000 steps), held-out EPE against zero flow's, frame gap 1: streets
+  # (10 scenes each, 3000 steps, one run each), held-out EPE against zero flow's, gap 1: streets
   # alone 1.14 px (4.25), rooms alone 7.44 px (12.76); both in one set: streets 1.68 px
   # (weight decay 0; 2.41 with 4e-4), rooms 12.62 px (zero flow: 12.76). Room pairs move
   # far more (mean 12.8 px a frame at 192 px wide, streets 4.3). Pretrain `[tum]` for a room
@@ -58,7 +58,7 @@ lr: 1.0e-3
 # Steps between halvings of the learning rate.
 step_size: 800
 # L2 weight decay (FlowNetPytorch's 4e-4). Unlike the pose training's (conf/train.yaml), it
-# does no harm here: streets alone learn the same with 4e-4 and 0 (held-out EPE 2.46 / 2.54 px).
+# showed no harm here: streets alone, one run each, held-out EPE 2.46 px at 4e-4, 2.54 at 0.
 weight_decay: 4.0e-4
 # bf16-auto: bf16 autocast on a CPU with AMX-bf16/AVX512-BF16 or on CUDA, else float32;
 # bf16-mixed: bf16 autocast; 32-true: float32.

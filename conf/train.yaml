@@ -62,7 +62,7 @@ report: true
 # lr it zeroed whole encoders (the ablation benchmark's room runs, vo.callbacks.WeightWatch).
 # Chosen on generator seed 1's scenes (12 sequences, 6 held out; seeds 1-3, README "Quick
 # start"): held-out t_rel 23.9 +- 2.0 % at stride 2 without decay; then 24 training
-# sequences instead of 6 (conf/data/synthetic.yaml: ATE 12.3 +- 4.7 m against 16.5 +- 0.6).
+# sequences instead of 6 (conf/data/synthetic.yaml: paired ATE -4.2 m [-16.9, 8.4]).
 data:
   seq_len: 5
 model:

@@ -17,6 +17,7 @@ to zero (a network that can only predict its biases).
 
 from __future__ import annotations
 
+import inspect
 import logging
 import os
 import random
@@ -222,9 +223,6 @@ class TrainingStarted(Callback):
 COLLAPSED = 1e-6
 """`WeightWatch`'s default threshold: a part whose largest weight is below it has collapsed."""
 
-WEIGHT_WATCH_KEYS = frozenset({"threshold"})
-"""The keys of ``callbacks.weight_watch`` (`WeightWatch`'s arguments)."""
-
 
 def largest_weights(net: torch.nn.Module) -> dict[str, float]:
     """``{part: max |w|}`` over the weight matrices and kernels (parameters of 2 or more
@@ -319,12 +317,14 @@ def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
         callbacks.append(LearningRateMonitor(logging_interval="step"))
     watch = options.get("weight_watch")
     if watch is not None:
-        unknown = sorted(set(watch) - WEIGHT_WATCH_KEYS)
+        # Checked against the signature, as the refiner's keys are (vo.models.network).
+        allowed = sorted(inspect.signature(WeightWatch).parameters)
+        unknown = sorted(set(watch) - set(allowed))
         if unknown:
             raise ConfigError(
-                f"callbacks.weight_watch has unknown key(s) {unknown}; expected "
-                f"{sorted(WEIGHT_WATCH_KEYS)} (threshold: a weight magnitude > 0), or "
-                "callbacks.weight_watch=null to turn the watch off"
+                f"callbacks.weight_watch has unknown key(s) {unknown}; expected {allowed} "
+                "(threshold: a weight magnitude > 0), or callbacks.weight_watch=null to turn "
+                "the watch off"
             )
         callbacks.append(WeightWatch(**watch))
     return callbacks

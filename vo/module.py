@@ -59,7 +59,8 @@ def parameter_groups(
     module: nn.Module, encoder: nn.Module, lr: float, encoder_lr_scale: float
 ) -> list[dict[str, Any]]:
     """The optimiser's parameter groups: the encoder at ``lr * encoder_lr_scale``, the rest
-    of ``module`` (tracker, memory, attention, refiner, a loss's own parameters) at ``lr``.
+    of ``module`` (tracker, memory, attention, refiner, a loss's own parameters) at ``lr``;
+    each group is named for the learning-rate monitor (``lr-Adam/encoder``, ``lr-Adam/rest``).
 
     At a scale of 1 it is one group, as before the scale existed, so that a checkpoint's
     optimiser state from then still resumes. StepLR scales both rates alike.
@@ -68,11 +69,10 @@ def parameter_groups(
         return [{"params": list(module.parameters()), "lr": lr}]
     own = {id(p) for p in encoder.parameters()}
     rest = [p for p in module.parameters() if id(p) not in own]
-    groups = [
+    return [
         {"params": list(encoder.parameters()), "lr": lr * encoder_lr_scale, "name": "encoder"},
         {"params": rest, "lr": lr, "name": "rest"},
     ]
-    return [group for group in groups if group["params"]]
 
 
 def window_poses(output: NetworkOutput) -> torch.Tensor:
@@ -339,7 +339,8 @@ class VOModule(L.LightningModule):
     def configure_optimizers(self) -> dict[str, Any]:
         optim = self.cfg["optim"]
         # Not fused: Lightning's mixed-precision plugin refuses gradient clipping with a fused
-        # optimiser, and the fused kernel would save only about 5% of a CPU step.
+        # optimiser, and the fused kernel would save only about 5% of a CPU step. A config
+        # without encoder_lr_scale is an older checkpoint's, trained at one rate.
         optimizer = torch.optim.Adam(
             parameter_groups(
                 self, self.net.encoder, optim["lr"], optim.get("encoder_lr_scale", 1.0)

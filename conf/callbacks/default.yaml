@@ -19,5 +19,6 @@ lr_monitor: true
 # trainer.log_every_n_steps steps and warn when a part's weights have decayed to zero
 # (vo.callbacks.WeightWatch); null turns it off.
 weight_watch:
-  # A part whose largest weight is below this is reported as collapsed.
+  # A part whose largest weight is below this is reported as collapsed (an empty mapping
+  # takes vo.callbacks.COLLAPSED, the same 1e-6).
   threshold: 1.0e-6

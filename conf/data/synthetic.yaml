@@ -10,7 +10,7 @@ root: ${paths.cache_dir}/synthetic/${.layout}_n${.sequences}_f${.frames}_s${.see
 layout: kitti
 # Number of generated sequences (first use: about 75 frames/s at 384x128 with 2 processes,
 # about 39 s for the default 26 x 200 frames). 24 train: with 6 the embedded default
-# overfitted (training loss 1.7-2.7 at the end against 6.4-6.9 on held-out windows) and
+# overfitted (final training loss 1.7-1.8 against 6.4-6.9 on held-out windows, seeds 1-2) and
 # learned the turns but not the speed. Generator seed 1's scenes, seeds 1-3, 1200 steps,
 # the same 6 held-out sequences: 24 training sequences against 6, ATE 10.9 / 8.5 / 17.5 m
 # against 17.1 / 16.4 / 15.9 (paired -4.2 [-16.9, 8.5]), speed correlation 0.68 / 0.80 /
