@@ -48,6 +48,32 @@ def test_flownets_width_and_batch_norm() -> None:
     assert encoder.stride == 64
 
 
+def test_frozen_batch_norm_normalises_with_the_running_statistics_in_training() -> None:
+    torch.manual_seed(0)
+    cfg = {"name": "flownets", "width": 0.0625, "batch_norm": True}
+    frozen = ENCODERS.build({**cfg, "frozen_batch_norm": True})
+    free = ENCODERS.build(cfg)
+    free.load_state_dict(frozen.state_dict())
+    # Statistics unlike a fresh layer's (0, 1), as a pretrained checkpoint's are.
+    for bn in (m for m in frozen.modules() if isinstance(m, nn.BatchNorm2d)):
+        bn.running_mean.uniform_(-0.5, 0.5)
+        bn.running_var.uniform_(0.5, 2.0)
+    stats = {k: v.clone() for k, v in frozen.state_dict().items() if "running" in k}
+    pairs = torch.randn(4, 6, 64, 128)
+    expected = frozen.eval()(pairs)
+    frozen.train()
+    assert frozen.training and frozen.conv1[0].training
+    out = frozen(pairs)
+    torch.testing.assert_close(out, expected)
+    assert all(torch.equal(frozen.state_dict()[k], v) for k, v in stats.items())
+    out.square().mean().backward()
+    bn = frozen.conv1[1]
+    assert bn.weight.grad is not None and bn.weight.grad.abs().sum() > 0
+    # Without it, training mode normalises with the batch's statistics and updates them.
+    free.train()(pairs)
+    assert not torch.equal(free.conv1[1].running_mean, torch.zeros_like(bn.running_mean))
+
+
 def test_msra_init_of_convs() -> None:
     torch.manual_seed(0)
     encoder = ENCODERS.build({"name": "flownets", "width": 0.5, "batch_norm": False})
@@ -74,7 +100,12 @@ def test_light_encoder() -> None:
         ({"name": "light", "channels": []}, "channels"),
         (
             {"name": "flownets", "widht": 0.5},
-            r"bad arguments .*'widht'.*\['width', 'batch_norm', 'pretrained'\]",
+            r"bad arguments .*'widht'.*\['width', 'batch_norm', 'frozen_batch_norm', "
+            r"'pretrained'\]",
+        ),
+        (
+            {"name": "flownets", "batch_norm": False, "frozen_batch_norm": True},
+            "frozen_batch_norm=true needs batch_norm=true",
         ),
         ({"name": "flownet"}, "Did you mean 'flownets'"),
     ],

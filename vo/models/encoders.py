@@ -73,6 +73,11 @@ class FlowNetSEncoder(nn.Module):
     Args:
         width: channel multiplier (1.0 is FlowNetS; 0.125 the small CPU default).
         batch_norm: BatchNorm after every conv (FlowNetPytorch ``flownets_bn``).
+        frozen_batch_norm: the BatchNorm layers normalise with their running statistics in
+            training too and never update them (their scale and shift still learn): the
+            statistics of the pretrained checkpoint, or of the checkpoint a run resumes. A
+            training batch of a few windows of consecutive frames gives batch statistics far
+            from the running ones that evaluation uses.
         pretrained: a FlowNetS checkpoint to load (see `vo.models.pretrained`); needs the
             checkpoint's width (1 for the public ones; `vo.pretrain_flow` writes any) and
             BatchNorm setting. None or ``"scratch"``
@@ -82,14 +87,24 @@ class FlowNetSEncoder(nn.Module):
     stride = 64
 
     def __init__(
-        self, width: float = 1.0, batch_norm: bool = True, pretrained: str | Path | None = None
+        self,
+        width: float = 1.0,
+        batch_norm: bool = True,
+        frozen_batch_norm: bool = False,
+        pretrained: str | Path | None = None,
     ) -> None:
         super().__init__()
         if not isinstance(width, int | float) or isinstance(width, bool) or width <= 0:
             raise ConfigError(f"encoder 'flownets': width={width!r} must be a positive number")
+        if frozen_batch_norm and not batch_norm:
+            raise ConfigError(
+                "encoder 'flownets': frozen_batch_norm=true needs batch_norm=true "
+                "(there is no BatchNorm to freeze)"
+            )
         checkpoint = checkpoint_file(pretrained)
         self.width = float(width)
         self.batch_norm = bool(batch_norm)
+        self.frozen_batch_norm = bool(frozen_batch_norm)
         for name, c_in, c_out, kernel, stride in FLOWNETS_LAYERS:
             c_in = c_in if name == "conv1" else scaled(c_in, width)
             block = conv_block(c_in, scaled(c_out, width), kernel, stride, self.batch_norm)
@@ -100,6 +115,15 @@ class FlowNetSEncoder(nn.Module):
             load_flownets(self, checkpoint)
         elif pretrained == SCRATCH:
             log.info("encoder 'flownets': pretrained=%s: random (MSRA) init, as asked", SCRATCH)
+
+    def train(self, mode: bool = True) -> FlowNetSEncoder:
+        """Set training mode; with ``frozen_batch_norm`` the BatchNorm layers stay in eval mode."""
+        super().train(mode)
+        if self.frozen_batch_norm:
+            for module in self.modules():
+                if isinstance(module, nn.BatchNorm2d):
+                    module.eval()
+        return self
 
     def forward(self, pairs: Tensor) -> Tensor:
         """Encode frame pairs.

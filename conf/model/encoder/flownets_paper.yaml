@@ -9,6 +9,8 @@ width: 1.0
 # The paper keeps FlowNet's own layers (no BatchNorm), as in FlowNetPytorch's `flownets`
 # checkpoint; use true with a `flownets_bn` checkpoint.
 batch_norm: false
+# No BatchNorm, so none to freeze (flownets.yaml).
+frozen_batch_norm: false
 # Required: the FlowNetS checkpoint (FlowNetPytorch flownets/flownets_bn .pth.tar or NVIDIA
 # FlowNet2-S), or `scratch` for random (MSRA) init chosen on purpose.
 pretrained: ???
