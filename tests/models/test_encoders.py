@@ -61,8 +61,9 @@ def test_frozen_batch_norm_normalises_with_the_running_statistics_in_training() 
     stats = {k: v.clone() for k, v in frozen.state_dict().items() if "running" in k}
     pairs = torch.randn(4, 6, 64, 128)
     expected = frozen.eval()(pairs)
-    frozen.train()
-    assert frozen.training and frozen.conv1[0].training
+    # Training mode as Lightning restores it: every submodule's flag set directly.
+    for module in frozen.modules():
+        module.training = True
     out = frozen(pairs)
     torch.testing.assert_close(out, expected)
     assert all(torch.equal(frozen.state_dict()[k], v) for k, v in stats.items())

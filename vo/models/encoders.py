@@ -12,6 +12,7 @@ import logging
 from pathlib import Path
 
 from torch import Tensor, nn
+from torch.nn import functional as F
 
 from vo.errors import ConfigError
 from vo.models.init import init_conv
@@ -35,13 +36,35 @@ FLOWNETS_LAYERS: tuple[tuple[str, int, int, int, int], ...] = (
 """The FlowNetS layers the paper keeps; names match the public checkpoints' keys."""
 
 
+class FrozenStatisticsBatchNorm2d(nn.BatchNorm2d):
+    """BatchNorm that normalises with its running statistics in training too, never updating them.
+
+    Its scale and shift still learn. Its state dict is `nn.BatchNorm2d`'s, so checkpoints of
+    either load into the other. Not a mode switch (``eval()`` on the layer): Lightning sets
+    every submodule's ``training`` flag itself around validation.
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Normalise ``(N, C, H, W)`` features with the running mean and variance."""
+        self._check_input_dim(x)
+        return F.batch_norm(
+            x, self.running_mean, self.running_var, self.weight, self.bias, False, 0.0, self.eps
+        )
+
+
 def conv_block(
-    in_channels: int, out_channels: int, kernel_size: int, stride: int, batch_norm: bool
+    in_channels: int,
+    out_channels: int,
+    kernel_size: int,
+    stride: int,
+    batch_norm: bool,
+    frozen_batch_norm: bool = False,
 ) -> nn.Sequential:
     """FlowNet's ``conv``: Conv2d (no bias under BatchNorm), optional BatchNorm, LeakyReLU(0.1).
 
     The ``Sequential`` indices (``0`` conv, ``1`` BatchNorm) are those of FlowNetPytorch and
-    flownet2-pytorch, so their state-dict keys load unchanged.
+    flownet2-pytorch, so their state-dict keys load unchanged. ``frozen_batch_norm``: the
+    BatchNorm is a `FrozenStatisticsBatchNorm2d`.
     """
     layers: list[nn.Module] = [
         nn.Conv2d(
@@ -54,7 +77,8 @@ def conv_block(
         )
     ]
     if batch_norm:
-        layers.append(nn.BatchNorm2d(out_channels))
+        norm = FrozenStatisticsBatchNorm2d if frozen_batch_norm else nn.BatchNorm2d
+        layers.append(norm(out_channels))
     layers.append(nn.LeakyReLU(0.1))
     return nn.Sequential(*layers)
 
@@ -74,7 +98,7 @@ class FlowNetSEncoder(nn.Module):
         width: channel multiplier (1.0 is FlowNetS; 0.125 the small CPU default).
         batch_norm: BatchNorm after every conv (FlowNetPytorch ``flownets_bn``).
         frozen_batch_norm: the BatchNorm layers normalise with their running statistics in
-            training too and never update them (their scale and shift still learn): the
+            training too and never update them (`FrozenStatisticsBatchNorm2d`): the
             statistics of the pretrained checkpoint, or of the checkpoint a run resumes. A
             training batch of a few windows of consecutive frames gives batch statistics far
             from the running ones that evaluation uses.
@@ -107,7 +131,9 @@ class FlowNetSEncoder(nn.Module):
         self.frozen_batch_norm = bool(frozen_batch_norm)
         for name, c_in, c_out, kernel, stride in FLOWNETS_LAYERS:
             c_in = c_in if name == "conv1" else scaled(c_in, width)
-            block = conv_block(c_in, scaled(c_out, width), kernel, stride, self.batch_norm)
+            block = conv_block(
+                c_in, scaled(c_out, width), kernel, stride, self.batch_norm, frozen_batch_norm
+            )
             self.add_module(name, block)
         self.out_channels = scaled(FLOWNETS_LAYERS[-1][2], width)
         self.apply(init_conv)
@@ -115,15 +141,6 @@ class FlowNetSEncoder(nn.Module):
             load_flownets(self, checkpoint)
         elif pretrained == SCRATCH:
             log.info("encoder 'flownets': pretrained=%s: random (MSRA) init, as asked", SCRATCH)
-
-    def train(self, mode: bool = True) -> FlowNetSEncoder:
-        """Set training mode; with ``frozen_batch_norm`` the BatchNorm layers stay in eval mode."""
-        super().train(mode)
-        if self.frozen_batch_norm:
-            for module in self.modules():
-                if isinstance(module, nn.BatchNorm2d):
-                    module.eval()
-        return self
 
     def forward(self, pairs: Tensor) -> Tensor:
         """Encode frame pairs.
