@@ -68,6 +68,7 @@ def test_paper_experiments_with_scratch_build_a_randomly_initialised_encoder(
         "name": "flownets",
         "width": 1.0,
         "batch_norm": False,
+        "frozen_batch_norm": False,
         "pretrained": "scratch",
     }
     torch.manual_seed(0)
