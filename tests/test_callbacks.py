@@ -13,9 +13,17 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger, WandbLogger
 
 from tests.tiny import TINY, compose_train
-from vo.callbacks import WeightWatch, build_callbacks, build_loggers, largest_weights, run_tags
+from vo.callbacks import (
+    BatchNormFreeze,
+    WeightWatch,
+    build_callbacks,
+    build_loggers,
+    largest_weights,
+    run_tags,
+)
 from vo.config import to_plain
 from vo.errors import ConfigError
+from vo.registry import ENCODERS
 
 
 def _cfg(tmp_path: Path, *overrides: str) -> dict[str, Any]:
@@ -139,3 +147,40 @@ def test_weight_watch_takes_its_default_threshold_and_refuses_unknown_keys(
         ConfigError, match=r"callbacks.weight_watch has unknown key\(s\) \['treshold'\]"
     ):
         build_callbacks(cfg, tmp_path)
+
+
+def test_batch_norm_freeze_freezes_the_statistics_from_its_step_on(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    torch.manual_seed(0)
+    net = torch.nn.Module()
+    net.encoder = ENCODERS.build({"name": "flownets", "width": 0.0625, "batch_norm": True})
+    module = SimpleNamespace(net=net)
+    pairs = torch.randn(4, 6, 64, 128)
+    freeze = BatchNormFreeze(at_step=2)
+    bn = net.encoder.conv1[1]
+    seen = []
+    with caplog.at_level(logging.INFO, logger="vo.callbacks"):
+        for step in range(4):
+            freeze.on_train_batch_start(SimpleNamespace(global_step=step), module)
+            before = bn.running_mean.clone()
+            net.encoder(pairs)
+            seen.append(not torch.equal(bn.running_mean, before))
+    # Steps 0 and 1 update the statistics; from step 2 they stay.
+    assert seen == [True, True, False, False]
+    assert net.encoder.training
+    assert [r.getMessage() for r in caplog.records] == [
+        "step 2: froze the statistics of 9 BatchNorm layers (callbacks.freeze_batch_norm_at=2)"
+    ]
+    # Frozen, a training-mode forward is the evaluation's.
+    out = net.encoder(pairs)
+    torch.testing.assert_close(out, net.encoder.eval()(pairs))
+
+
+def test_batch_norm_freeze_is_off_by_default_and_built_from_its_step(tmp_path: Path) -> None:
+    assert not [
+        c for c in build_callbacks(_cfg(tmp_path), tmp_path) if isinstance(c, BatchNormFreeze)
+    ]
+    cfg = _cfg(tmp_path, "callbacks.freeze_batch_norm_at=800")
+    (freeze,) = [c for c in build_callbacks(cfg, tmp_path) if isinstance(c, BatchNormFreeze)]
+    assert freeze.at_step == 800

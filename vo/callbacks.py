@@ -36,6 +36,7 @@ from matplotlib.figure import Figure
 from vo.checkpoints import read_checkpoint
 from vo.errors import ConfigError
 from vo.files import atomic_write
+from vo.models.encoders import freeze_batch_norm
 from vo.registry import LOGGERS
 
 log = logging.getLogger(__name__)
@@ -279,9 +280,41 @@ class WeightWatch(Callback):
                 )
 
 
+class BatchNormFreeze(Callback):
+    """From optimiser step ``at_step`` on, the network's BatchNorm layers normalise with their
+    running statistics, as evaluation does, and stop updating them
+    (`vo.models.encoders.freeze_batch_norm`); the rest of the training adapts to them.
+
+    A training batch of a few windows of consecutive frames has statistics far from the
+    running ones. A resumed run past ``at_step`` freezes at its first batch.
+
+    Args:
+        at_step: the first optimiser step trained with frozen statistics.
+    """
+
+    def __init__(self, at_step: int) -> None:
+        self.at_step = at_step
+
+    def on_train_batch_start(
+        self, trainer: L.Trainer, pl_module: L.LightningModule, *args: Any, **kwargs: Any
+    ) -> None:
+        if trainer.global_step < self.at_step:
+            return
+        frozen = freeze_batch_norm(pl_module.net)
+        if frozen:
+            log.info(
+                "step %d: froze the statistics of %d BatchNorm layers "
+                "(callbacks.freeze_batch_norm_at=%d)",
+                trainer.global_step,
+                frozen,
+                self.at_step,
+            )
+
+
 def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
     """Checkpointing (``last.ckpt`` every ``every_n_train_steps`` steps, plus the best by
-    ``monitor`` after each validation), LR monitor, RNG state and `WeightWatch`."""
+    ``monitor`` after each validation), LR monitor, RNG state, `WeightWatch` and
+    `BatchNormFreeze`."""
     options = cfg.get("callbacks") or {}
     ckpt = dict(options.get("checkpoint") or {})
     folder = run_dir / "checkpoints"
@@ -327,6 +360,8 @@ def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
                 "the watch off"
             )
         callbacks.append(WeightWatch(**watch))
+    if options.get("freeze_batch_norm_at") is not None:
+        callbacks.append(BatchNormFreeze(options["freeze_batch_norm_at"]))
     return callbacks
 
 

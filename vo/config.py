@@ -378,6 +378,14 @@ FIELDS: tuple[Field, ...] = (
     Field("trainer.use_distributed_sampler", bool, optional=True),
     Field("trainer.sync_batchnorm", bool, optional=True),
     Field(
+        "callbacks.freeze_batch_norm_at",
+        int,
+        0,
+        why="the optimiser step from which BatchNorm statistics are frozen",
+        null="never",
+        optional=True,
+    ),
+    Field(
         "callbacks.weight_watch.threshold",
         float,
         0,

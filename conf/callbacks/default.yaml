@@ -15,6 +15,12 @@ checkpoint:
   save_top_k: 1
 # Log the learning rate every step.
 lr_monitor: true
+# From this optimiser step on, the encoder's BatchNorm normalises with its running
+# statistics, as evaluation does, and stops updating them, so the last steps train the
+# network the evaluation runs (vo.callbacks.BatchNormFreeze). A batch of 4 windows of
+# consecutive frames has statistics unlike the running ones. null: batch statistics
+# throughout (model.encoder.frozen_batch_norm=true freezes from the start instead).
+freeze_batch_norm_at: null
 # Log weights/<part>_max_abs (encoder, tracker, refiner, attention) every
 # trainer.log_every_n_steps steps and warn when a part's weights have decayed to zero
 # (vo.callbacks.WeightWatch); null turns it off.

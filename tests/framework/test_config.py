@@ -134,6 +134,12 @@ def test_unknown_plugin_lists_choices(tmp_path: Path) -> None:
             "callbacks.weight_watch.threshold=0: a weight magnitude below which a network part "
             "counts as collapsed",
         ),
+        (
+            ["callbacks.freeze_batch_norm_at=-5"],
+            "callbacks.freeze_batch_norm_at=-5: the optimiser step from which BatchNorm "
+            "statistics are frozen; set callbacks.freeze_batch_norm_at to an integer >= 0, or "
+            "null (never)",
+        ),
         (["optim.step_size=1e3"], "optim.step_size=1000.0 is not an integer"),
         (["optim.betas=[0.9]"], r"optim.betas=[0.9]: expected two numbers in [0, 1)"),
         (["data.batch_size=abc"], "data.batch_size='abc' is not an integer; set "

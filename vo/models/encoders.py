@@ -36,20 +36,40 @@ FLOWNETS_LAYERS: tuple[tuple[str, int, int, int, int], ...] = (
 """The FlowNetS layers the paper keeps; names match the public checkpoints' keys."""
 
 
-class FrozenStatisticsBatchNorm2d(nn.BatchNorm2d):
-    """BatchNorm that normalises with its running statistics in training too, never updating them.
+class FreezableBatchNorm2d(nn.BatchNorm2d):
+    """BatchNorm whose statistics can be frozen: then it normalises with its running mean and
+    variance in training too and never updates them (its scale and shift still learn).
 
-    Its scale and shift still learn. Its state dict is `nn.BatchNorm2d`'s, so checkpoints of
-    either load into the other. Not a mode switch (``eval()`` on the layer): Lightning sets
-    every submodule's ``training`` flag itself around validation.
+    Not a mode switch (``eval()`` on the layer), since Lightning sets every submodule's
+    ``training`` flag itself around validation. Its state dict is `nn.BatchNorm2d`'s, so
+    checkpoints load either way.
+
+    Args:
+        num_features: channels ``C`` of the ``(N, C, H, W)`` input.
+        frozen: start frozen (`freeze_batch_norm` freezes later).
     """
 
+    def __init__(self, num_features: int, frozen: bool = False) -> None:
+        super().__init__(num_features)
+        self.frozen = frozen
+
     def forward(self, x: Tensor) -> Tensor:
-        """Normalise ``(N, C, H, W)`` features with the running mean and variance."""
+        """Normalise ``(N, C, H, W)`` features (batch statistics in training unless frozen)."""
+        if not self.frozen:
+            return super().forward(x)
         self._check_input_dim(x)
         return F.batch_norm(
             x, self.running_mean, self.running_var, self.weight, self.bias, False, 0.0, self.eps
         )
+
+
+def freeze_batch_norm(module: nn.Module) -> int:
+    """Freeze the statistics of every `FreezableBatchNorm2d` in ``module``; returns how many
+    were not frozen before."""
+    layers = [m for m in module.modules() if isinstance(m, FreezableBatchNorm2d) and not m.frozen]
+    for layer in layers:
+        layer.frozen = True
+    return len(layers)
 
 
 def conv_block(
@@ -64,7 +84,7 @@ def conv_block(
 
     The ``Sequential`` indices (``0`` conv, ``1`` BatchNorm) are those of FlowNetPytorch and
     flownet2-pytorch, so their state-dict keys load unchanged. ``frozen_batch_norm``: the
-    BatchNorm is a `FrozenStatisticsBatchNorm2d`.
+    BatchNorm (a `FreezableBatchNorm2d`) starts with its statistics frozen.
     """
     layers: list[nn.Module] = [
         nn.Conv2d(
@@ -77,8 +97,7 @@ def conv_block(
         )
     ]
     if batch_norm:
-        norm = FrozenStatisticsBatchNorm2d if frozen_batch_norm else nn.BatchNorm2d
-        layers.append(norm(out_channels))
+        layers.append(FreezableBatchNorm2d(out_channels, frozen=frozen_batch_norm))
     layers.append(nn.LeakyReLU(0.1))
     return nn.Sequential(*layers)
 
@@ -98,7 +117,7 @@ class FlowNetSEncoder(nn.Module):
         width: channel multiplier (1.0 is FlowNetS; 0.125 the small CPU default).
         batch_norm: BatchNorm after every conv (FlowNetPytorch ``flownets_bn``).
         frozen_batch_norm: the BatchNorm layers normalise with their running statistics in
-            training too and never update them (`FrozenStatisticsBatchNorm2d`): the
+            training too and never update them (`FreezableBatchNorm2d`): the
             statistics of the pretrained checkpoint, or of the checkpoint a run resumes. A
             training batch of a few windows of consecutive frames gives batch statistics far
             from the running ones that evaluation uses.
