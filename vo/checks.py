@@ -102,7 +102,38 @@ def dataset_folder(cfg: Mapping[str, Any]) -> None:
         )
 
 
-CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (dataset_folder, train_windows_alone)
+def frozen_batch_norm_alone(cfg: Mapping[str, Any]) -> None:
+    """Frozen BatchNorm statistics are not combined with ``trainer.sync_batchnorm``.
+
+    Relates ``model.encoder.frozen_batch_norm`` and ``callbacks.freeze_batch_norm_at`` with
+    ``trainer.sync_batchnorm``: Lightning's SyncBatchNorm conversion replaces every BatchNorm
+    layer, which would drop the freezing without a word (frozen statistics are the same on
+    every process, so there is nothing to synchronise).
+    """
+    trainer = cfg.get("trainer")
+    if not (isinstance(trainer, Mapping) and trainer.get("sync_batchnorm")):
+        return
+    model, callbacks = cfg.get("model"), cfg.get("callbacks")
+    encoder = model.get("encoder") if isinstance(model, Mapping) else None
+    frozen = []
+    if isinstance(encoder, Mapping) and encoder.get("frozen_batch_norm"):
+        frozen.append("model.encoder.frozen_batch_norm=true")
+    at = callbacks.get("freeze_batch_norm_at") if isinstance(callbacks, Mapping) else None
+    if at is not None:
+        frozen.append(f"callbacks.freeze_batch_norm_at={at}")
+    if frozen:
+        raise ConfigError(
+            f"trainer.sync_batchnorm=true would replace the BatchNorm layers that "
+            f"{' and '.join(frozen)} freezes; set trainer.sync_batchnorm=false (frozen "
+            "statistics are the same on every process)"
+        )
+
+
+CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (
+    dataset_folder,
+    train_windows_alone,
+    frozen_batch_norm_alone,
+)
 """The cross-field checks `vo.config.validate` runs on a resolved config, in order; each
 raises `ConfigError` (`training_priors` runs in `vo.config.to_plain`, see above)."""
 

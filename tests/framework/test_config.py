@@ -140,6 +140,15 @@ def test_unknown_plugin_lists_choices(tmp_path: Path) -> None:
             "statistics are frozen; set callbacks.freeze_batch_norm_at to an integer >= 0, or "
             "null (never)",
         ),
+        (
+            ["callbacks.freeze_batch_norm_at=5", "trainer=ddp", "trainer.sync_batchnorm=true"],
+            "trainer.sync_batchnorm=true would replace the BatchNorm layers that "
+            "callbacks.freeze_batch_norm_at=5 freezes; set trainer.sync_batchnorm=false",
+        ),
+        (
+            ["model.encoder.frozen_batch_norm=true", "trainer=ddp", "trainer.sync_batchnorm=true"],
+            "model.encoder.frozen_batch_norm=true freezes",
+        ),
         (["optim.step_size=1e3"], "optim.step_size=1000.0 is not an integer"),
         (["optim.betas=[0.9]"], r"optim.betas=[0.9]: expected two numbers in [0, 1)"),
         (["data.batch_size=abc"], "data.batch_size='abc' is not an integer; set "

@@ -147,7 +147,6 @@ class FlowNetSEncoder(nn.Module):
         checkpoint = checkpoint_file(pretrained)
         self.width = float(width)
         self.batch_norm = bool(batch_norm)
-        self.frozen_batch_norm = bool(frozen_batch_norm)
         for name, c_in, c_out, kernel, stride in FLOWNETS_LAYERS:
             c_in = c_in if name == "conv1" else scaled(c_in, width)
             block = conv_block(
