@@ -168,7 +168,6 @@ def test_batch_norm_freeze_freezes_the_statistics_from_its_step_on(
             seen.append(not torch.equal(bn.running_mean, before))
     # Steps 0 and 1 update the statistics; from step 2 they stay.
     assert seen == [True, True, False, False]
-    assert net.encoder.training
     assert [r.getMessage() for r in caplog.records] == [
         "step 2: froze the statistics of 9 BatchNorm layers (callbacks.freeze_batch_norm_at=2)"
     ]
@@ -184,3 +183,12 @@ def test_batch_norm_freeze_is_off_by_default_and_built_from_its_step(tmp_path: P
     cfg = _cfg(tmp_path, "callbacks.freeze_batch_norm_at=800")
     (freeze,) = [c for c in build_callbacks(cfg, tmp_path) if isinstance(c, BatchNormFreeze)]
     assert freeze.at_step == 800
+
+
+def test_batch_norm_freeze_needs_batch_norm_in_the_network() -> None:
+    net = torch.nn.Module()
+    net.encoder = ENCODERS.build({"name": "flownets", "width": 0.0625, "batch_norm": False})
+    with pytest.raises(ValueError, match="Module has no BatchNorm layer whose statistics freeze"):
+        BatchNormFreeze(at_step=0).on_train_batch_start(
+            SimpleNamespace(global_step=0), SimpleNamespace(net=net)
+        )

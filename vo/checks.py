@@ -102,6 +102,24 @@ def dataset_folder(cfg: Mapping[str, Any]) -> None:
         )
 
 
+def freezing_needs_batch_norm(cfg: Mapping[str, Any]) -> None:
+    """``callbacks.freeze_batch_norm_at`` needs an encoder with BatchNorm.
+
+    Relates ``callbacks.freeze_batch_norm_at`` with ``model.encoder.batch_norm`` (the network's
+    only BatchNorm layers are the encoder's), so the freeze is never a silent no-op.
+    """
+    callbacks, model = cfg.get("callbacks"), cfg.get("model")
+    at = callbacks.get("freeze_batch_norm_at") if isinstance(callbacks, Mapping) else None
+    encoder = model.get("encoder") if isinstance(model, Mapping) else None
+    if at is None or not isinstance(encoder, Mapping) or encoder.get("batch_norm"):
+        return
+    raise ConfigError(
+        f"callbacks.freeze_batch_norm_at={at} freezes BatchNorm statistics, but encoder "
+        f"{encoder.get('name')!r} has model.encoder.batch_norm={encoder.get('batch_norm')}; "
+        "set model.encoder.batch_norm=true or callbacks.freeze_batch_norm_at=null"
+    )
+
+
 def frozen_batch_norm_alone(cfg: Mapping[str, Any]) -> None:
     """Frozen BatchNorm statistics are not combined with ``trainer.sync_batchnorm``.
 
@@ -132,6 +150,7 @@ def frozen_batch_norm_alone(cfg: Mapping[str, Any]) -> None:
 CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (
     dataset_folder,
     train_windows_alone,
+    freezing_needs_batch_norm,
     frozen_batch_norm_alone,
 )
 """The cross-field checks `vo.config.validate` runs on a resolved config, in order; each

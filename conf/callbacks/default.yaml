@@ -15,9 +15,10 @@ checkpoint:
   save_top_k: 1
 # Log the learning rate every step.
 lr_monitor: true
-# From this optimiser step on, the encoder's BatchNorm normalises with its running
-# statistics, as evaluation does, and stops updating them, so the last steps train the
-# network the evaluation runs (vo.callbacks.BatchNormFreeze). A batch of 4 windows of
+# From this optimiser step on, the network's BatchNorm layers (the encoder's: no other
+# part has any) normalise with their running statistics, as evaluation does, and stop
+# updating them, so the last steps train the network the evaluation runs
+# (vo.callbacks.BatchNormFreeze; needs model.encoder.batch_norm). A batch of 4 windows of
 # consecutive frames has statistics unlike the running ones. null: batch statistics
 # throughout (model.encoder.frozen_batch_norm=true freezes from the start instead, as the
 # ablation benchmark's pretrained encoders do). Off by default: the embedded default

@@ -149,6 +149,12 @@ def test_unknown_plugin_lists_choices(tmp_path: Path) -> None:
             ["model.encoder.frozen_batch_norm=true", "trainer=ddp", "trainer.sync_batchnorm=true"],
             "model.encoder.frozen_batch_norm=true freezes",
         ),
+        (
+            ["callbacks.freeze_batch_norm_at=5", "model.encoder.batch_norm=false"],
+            "callbacks.freeze_batch_norm_at=5 freezes BatchNorm statistics, but encoder "
+            "'flownets' has model.encoder.batch_norm=False; set model.encoder.batch_norm=true "
+            "or callbacks.freeze_batch_norm_at=null",
+        ),
         (["optim.step_size=1e3"], "optim.step_size=1000.0 is not an integer"),
         (["optim.betas=[0.9]"], r"optim.betas=[0.9]: expected two numbers in [0, 1)"),
         (["data.batch_size=abc"], "data.batch_size='abc' is not an integer; set "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 
 import pytest
@@ -11,7 +12,7 @@ from torch import nn
 
 from vo.errors import ConfigError
 from vo.models.convlstm import ConvLSTMCell
-from vo.models.encoders import FLOWNETS_LAYERS, FlowNetSEncoder
+from vo.models.encoders import FLOWNETS_LAYERS, FlowNetSEncoder, FreezableBatchNorm2d
 from vo.models.init import LEAKY_SLOPE
 from vo.registry import ENCODERS, TRACKERS
 
@@ -52,12 +53,12 @@ def test_frozen_batch_norm_normalises_with_the_running_statistics_in_training() 
     torch.manual_seed(0)
     cfg = {"name": "flownets", "width": 0.0625, "batch_norm": True}
     frozen = ENCODERS.build({**cfg, "frozen_batch_norm": True})
-    free = ENCODERS.build(cfg)
-    free.load_state_dict(frozen.state_dict())
     # Statistics unlike a fresh layer's (0, 1), as a pretrained checkpoint's are.
     for bn in (m for m in frozen.modules() if isinstance(m, nn.BatchNorm2d)):
         bn.running_mean.uniform_(-0.5, 0.5)
         bn.running_var.uniform_(0.5, 2.0)
+    free = ENCODERS.build(cfg)
+    free.load_state_dict(frozen.state_dict())
     stats = {k: v.clone() for k, v in frozen.state_dict().items() if "running" in k}
     pairs = torch.randn(4, 6, 64, 128)
     expected = frozen.eval()(pairs)
@@ -70,9 +71,10 @@ def test_frozen_batch_norm_normalises_with_the_running_statistics_in_training() 
     out.square().mean().backward()
     bn = frozen.conv1[1]
     assert bn.weight.grad is not None and bn.weight.grad.abs().sum() > 0
-    # Without it, training mode normalises with the batch's statistics and updates them.
-    free.train()(pairs)
-    assert not torch.equal(free.conv1[1].running_mean, torch.zeros_like(bn.running_mean))
+    # Without it, the same weights in training mode normalise with the batch's statistics
+    # and update them.
+    assert not torch.allclose(free.train()(pairs), expected)
+    assert not torch.equal(free.conv1[1].running_mean, stats["conv1.1.running_mean"])
 
 
 def test_msra_init_of_convs() -> None:
@@ -163,3 +165,17 @@ def test_tracker_gives_relative_poses_and_state() -> None:
     assert float(rel.detach().abs().max()) < 0.5
     narrow = TRACKERS.build({"name": "convlstm", "hidden_channels": 8}, in_channels=16)
     assert narrow(x)[0].shape == (2, 8, 4, 5)
+
+
+def test_frozen_batch_norm_from_scratch_warns_and_needs_running_statistics(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    cfg = {"name": "flownets", "width": 0.0625, "frozen_batch_norm": True, "pretrained": "scratch"}
+    with caplog.at_level(logging.WARNING, logger="vo.models.encoders"):
+        ENCODERS.build(cfg)
+    assert [r.getMessage() for r in caplog.records] == [
+        "encoder 'flownets': frozen_batch_norm=true with pretrained=scratch keeps BatchNorm's "
+        "initial statistics (mean 0, variance 1): it only scales and shifts"
+    ]
+    with pytest.raises(ValueError, match="a frozen BatchNorm needs track_running_stats=True"):
+        FreezableBatchNorm2d(4, frozen=True, track_running_stats=False)

@@ -185,3 +185,23 @@ def test_scratch_is_random_init_and_an_unset_value_is_named() -> None:
         ENCODERS.build({"name": "flownets", "width": 1.0, "pretrained": "???"})
     small = ENCODERS.build({"name": "flownets", "width": 0.0625, "pretrained": SCRATCH})
     assert small.out_channels == 64  # no full-width requirement without weights
+
+
+def test_a_batch_norm_checkpoint_loads_into_a_frozen_encoder_and_sets_its_statistics(
+    tmp_path: Path,
+) -> None:
+    # A checkpoint of nn.BatchNorm2d layers (vo.pretrain_flow's, FlowNetPytorch's).
+    torch.manual_seed(3)
+    source = FlowNetSEncoder(width=0.0625, batch_norm=True)
+    state = source.state_dict()
+    for key, value in state.items():
+        if "running" in key:
+            value.uniform_(0.5, 1.5)
+    path = save(tmp_path / "bn.pth", {"arch": "flownets_bn", "state_dict": state})
+    cfg = {"name": "flownets", "width": 0.0625, "batch_norm": True, "frozen_batch_norm": True}
+    frozen = ENCODERS.build({**cfg, "pretrained": str(path)})
+    assert_loaded(frozen, state)
+    pairs = torch.randn(2, 6, 64, 128)
+    # In training mode it normalises with the checkpoint's statistics, as the source does
+    # in evaluation mode.
+    torch.testing.assert_close(frozen.train()(pairs), source.eval()(pairs))

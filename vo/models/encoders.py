@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import Any
 
 from torch import Tensor, nn
 from torch.nn import functional as F
@@ -47,10 +48,14 @@ class FreezableBatchNorm2d(nn.BatchNorm2d):
     Args:
         num_features: channels ``C`` of the ``(N, C, H, W)`` input.
         frozen: start frozen (`freeze_batch_norm` freezes later).
+        **kwargs: `nn.BatchNorm2d`'s other arguments; frozen needs its running statistics
+            (``track_running_stats=True``, the default).
     """
 
-    def __init__(self, num_features: int, frozen: bool = False) -> None:
-        super().__init__(num_features)
+    def __init__(self, num_features: int, frozen: bool = False, **kwargs: Any) -> None:
+        super().__init__(num_features, **kwargs)
+        if frozen and not self.track_running_stats:
+            raise ValueError("a frozen BatchNorm needs track_running_stats=True")
         self.frozen = frozen
 
     def forward(self, x: Tensor) -> Tensor:
@@ -65,8 +70,15 @@ class FreezableBatchNorm2d(nn.BatchNorm2d):
 
 def freeze_batch_norm(module: nn.Module) -> int:
     """Freeze the statistics of every `FreezableBatchNorm2d` in ``module``; returns how many
-    were not frozen before."""
-    layers = [m for m in module.modules() if isinstance(m, FreezableBatchNorm2d) and not m.frozen]
+    were not frozen before.
+
+    Raises:
+        ValueError: ``module`` has no `FreezableBatchNorm2d` at all.
+    """
+    every = [m for m in module.modules() if isinstance(m, FreezableBatchNorm2d)]
+    if not every:
+        raise ValueError(f"{type(module).__name__} has no BatchNorm layer whose statistics freeze")
+    layers = [m for m in every if not m.frozen]
     for layer in layers:
         layer.frozen = True
     return len(layers)
@@ -118,9 +130,10 @@ class FlowNetSEncoder(nn.Module):
         batch_norm: BatchNorm after every conv (FlowNetPytorch ``flownets_bn``).
         frozen_batch_norm: the BatchNorm layers normalise with their running statistics in
             training too and never update them (`FreezableBatchNorm2d`): the
-            statistics of the pretrained checkpoint, or of the checkpoint a run resumes. A
-            training batch of a few windows of consecutive frames gives batch statistics far
-            from the running ones that evaluation uses.
+            statistics of the pretrained checkpoint, or of the checkpoint a run resumes
+            (with neither, the initial mean 0 and variance 1). A training batch of a few
+            windows of consecutive frames gives batch statistics far from the running ones
+            that evaluation uses.
         pretrained: a FlowNetS checkpoint to load (see `vo.models.pretrained`); needs the
             checkpoint's width (1 for the public ones; `vo.pretrain_flow` writes any) and
             BatchNorm setting. None or ``"scratch"``
@@ -159,6 +172,13 @@ class FlowNetSEncoder(nn.Module):
             load_flownets(self, checkpoint)
         elif pretrained == SCRATCH:
             log.info("encoder 'flownets': pretrained=%s: random (MSRA) init, as asked", SCRATCH)
+            if frozen_batch_norm:
+                log.warning(
+                    "encoder 'flownets': frozen_batch_norm=true with pretrained=%s keeps "
+                    "BatchNorm's initial statistics (mean 0, variance 1): it only scales and "
+                    "shifts",
+                    SCRATCH,
+                )
 
     def forward(self, pairs: Tensor) -> Tensor:
         """Encode frame pairs.
