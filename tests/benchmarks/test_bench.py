@@ -162,8 +162,12 @@ def test_precision_records_compare_every_variant_with_float32(records: list[dict
         assert base["ratio_to_float32"] == 1.0 and base["paired_ratio_to_float32"] == 1.0
         for name, variant in record["precisions"].items():
             _timing(variant["step"])
-            ratio = variant["step"]["median_ms"] / base["step"]["median_ms"]
-            assert variant["ratio_to_float32"] == pytest.approx(ratio, abs=1e-4)
+            ms, base_ms = variant["step"]["median_ms"], base["step"]["median_ms"]
+            ratio = ms / base_ms
+            # The record's medians are rounded to 0.001 ms and its ratio, from the unrounded
+            # ones, to 1e-4: a quick step of a few ms moves the recomputed ratio by more.
+            rounding = 5e-5 + ratio * 5e-4 * (1 / ms + 1 / base_ms)
+            assert variant["ratio_to_float32"] == pytest.approx(ratio, abs=rounding)
             # Same weights and batch: only the bf16 variants' first loss may differ.
             if not PRECISIONS[name].bf16:
                 assert variant["first_loss"] == base["first_loss"]
