@@ -294,13 +294,16 @@ class BatchNormFreeze(Callback):
 
     def __init__(self, at_step: int) -> None:
         self.at_step = at_step
+        # Once frozen, later batches skip the walk over the network's modules.
+        self.done = False
 
     def on_train_batch_start(
         self, trainer: L.Trainer, pl_module: L.LightningModule, *args: Any, **kwargs: Any
     ) -> None:
-        if trainer.global_step < self.at_step:
+        if self.done or trainer.global_step < self.at_step:
             return
         frozen = freeze_batch_norm(pl_module.net)
+        self.done = True
         if frozen:
             log.info(
                 "step %d: froze the statistics of %d BatchNorm layers "

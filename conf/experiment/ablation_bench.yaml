@@ -42,9 +42,10 @@ model:
     # model predicted 0.94 of the true step length on its own training windows in training
     # mode but 0.78 in evaluation mode (running statistics): a batch of 4 windows of
     # consecutive frames is not the population. Generator seed 1's street set, full
-    # variant, seeds 1-3: t_rel 13.7 / 13.7 / 11.0 % against 14.7 / 17.4 / 12.1, ATE
-    # 6.8 / 6.3 / 7.9 m against 8.4 / 8.0 / 7.1; at the encoder's full rate (scale 1.0)
-    # frozen statistics fail (t_rel 17.1 / 29.8 / 56.2).
+    # variant, seeds 1-3: t_rel 13.7 / 13.7 / 11.0 % against 14.7 / 17.4 / 12.1 (lower on
+    # every seed; paired -2.0 [-5.8, 1.9], not significant), ATE 6.8 / 6.3 / 7.9 m against
+    # 8.4 / 8.0 / 7.1; at the encoder's full rate (scale 1.0) frozen statistics were worse
+    # on every seed (t_rel 17.1 / 29.8 / 56.2; paired +21.6 [-31.6, 74.8]).
     frozen_batch_norm: true
 optim:
   # Halve the learning rate (conf/train.yaml: 1e-3) once, at step 600.
