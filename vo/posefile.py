@@ -13,6 +13,7 @@ registries' error (the names, and the closest).
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 from typing import Protocol
@@ -62,15 +63,10 @@ def parse_rows(path: Path, lines: list[tuple[int, str]], count: int) -> np.ndarr
     return rows
 
 
-def check_rotation(path: Path, lineno: int, rotation: np.ndarray) -> None:
-    """Raise `DataError` unless ``rotation`` (3x3) is orthonormal with determinant +1."""
-    check_rotations(path, [lineno], rotation[None])
-
-
-def check_rotations(path: Path, linenos: list[int], rotations: np.ndarray) -> None:
-    """Raise `DataError` for the first of ``rotations`` ``(N, 3, 3)`` (from lines
-    ``linenos``) that is not orthonormal with determinant +1 (one vectorised test: a
-    Python loop over a long file's rows costs more than reading it)."""
+def check_rotations(path: Path, rotations: np.ndarray) -> None:
+    """Raise `DataError` for the first of ``rotations`` ``(N, 3, 3)`` (row ``k`` of ``path``'s
+    data rows) that is not orthonormal with determinant +1 (one vectorised test: a Python
+    loop over a long file's rows costs more than reading it)."""
     ortho = np.abs(np.swapaxes(rotations, 1, 2) @ rotations - np.eye(3)).max(axis=(1, 2))
     det = np.linalg.det(rotations)
     bad = np.flatnonzero((ortho > ORTHONORMAL_TOL) | (np.abs(det - 1.0) > ORTHONORMAL_TOL))
@@ -80,18 +76,20 @@ def check_rotations(path: Path, linenos: list[int], rotations: np.ndarray) -> No
             path,
             f"rotation is not orthonormal (max|R^T R - I| = {float(ortho[k]):.3g}, "
             f"det = {float(det[k]):.6g}; expected both within {ORTHONORMAL_TOL} of a rotation)",
-            linenos[k],
+            row_lineno(path, k),
         )
 
 
-def data_lines(path: Path) -> list[tuple[int, str]]:
-    """``(1-based line number, stripped text)`` of the non-empty, non-``#`` lines of ``path``."""
+def _read_text(path: Path) -> str:
     if not path.is_file():
         raise DataError(path, "file not found")
     try:
-        text = path.read_text()
+        return path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise DataError(path, f"cannot read: {err}") from err
+
+
+def _data_lines(text: str) -> list[tuple[int, str]]:
     return [
         (n, s.strip())
         for n, s in enumerate(text.splitlines(), start=1)
@@ -99,24 +97,65 @@ def data_lines(path: Path) -> list[tuple[int, str]]:
     ]
 
 
+def data_lines(path: Path) -> list[tuple[int, str]]:
+    """``(1-based line number, stripped text)`` of the non-empty, non-``#`` lines of ``path``."""
+    return _data_lines(_read_text(path))
+
+
+def row_lineno(path: Path, k: int) -> int:
+    """The 1-based line of data row ``k`` of ``path`` (for error messages: it reads the
+    file again, so the readers need not keep every row's line number)."""
+    return data_lines(path)[k][0]
+
+
+def _skip_leading_comments(text: str) -> str:
+    """``text`` from its first line that is neither blank nor a ``#`` comment (TUM files
+    start with a header of comments)."""
+    body = text.lstrip()
+    while body.startswith("#"):
+        body = body.partition("\n")[2].lstrip()
+    return body
+
+
+def read_rows(path: Path, count: int) -> np.ndarray:
+    """``(N, count)`` float64 of the data rows (`data_lines`) of ``path``, each exactly
+    ``count`` finite numbers, or `parse_rows`' error for the first bad line.
+
+    A file with no ``#`` after its leading comments goes through numpy's C reader
+    (``np.loadtxt``: a quarter faster than splitting each line in Python, which matters to
+    the metrics command's start-up); any other, and any that reader refuses, is parsed line
+    by line, which finds the error's line and field. (A later ``#`` is left to the line
+    parser because numpy's would take a ``#`` after the numbers for a comment.)
+    """
+    text = _read_text(path)
+    body = _skip_leading_comments(text)
+    rows: np.ndarray | None = None
+    if body and "#" not in body:
+        try:
+            rows = np.loadtxt(io.StringIO(body), dtype=np.float64, ndmin=2)
+        except ValueError:  # a ragged row or a non-number: found below with its message
+            rows = None
+    if rows is None or rows.shape[1] != count or not np.isfinite(rows).all():
+        return parse_rows(path, _data_lines(text), count)
+    return rows
+
+
 def read_kitti_poses(path: str | Path) -> Trajectory:
     """Read a KITTI pose file: ``(N, 4, 4)`` float64 camera-to-world poses."""
     path = Path(path)
-    lines = data_lines(path)
-    rows = parse_rows(path, lines, 12)
+    rows = read_rows(path, 12)
     if rows.shape[0] == 0:
         raise DataError(path, "no poses (expected one row of 12 numbers per frame)")
     poses = np.tile(np.eye(4), (len(rows), 1, 1))
     poses[:, :3, :] = rows.reshape(-1, 3, 4)
-    check_rotations(path, [n for n, _ in lines], poses[:, :3, :3])
+    check_rotations(path, poses[:, :3, :3])
     return Trajectory(poses)
 
 
 def read_tum_trajectory(path: str | Path) -> Trajectory:
     """Read a TUM trajectory (``t tx ty tz qx qy qz qw``); timestamps must increase."""
     path = Path(path)
-    lines = data_lines(path)
-    rows = parse_rows(path, lines, 8)
+    rows = read_rows(path, 8)
     if rows.size == 0:
         raise DataError(path, "no poses (expected rows of 't tx ty tz qx qy qz qw')")
     norms = np.linalg.norm(rows[:, 4:], axis=1)
@@ -125,7 +164,7 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
         raise DataError(
             path,
             f"quaternion norm {norms[bad[0]]:.6g} (expected a unit quaternion qx qy qz qw)",
-            lines[bad[0]][0],
+            row_lineno(path, int(bad[0])),
         )
     steps = np.diff(rows[:, 0])
     if np.any(steps <= 0):
@@ -134,7 +173,7 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
             path,
             f"timestamp {float(rows[k, 0])!r} does not increase "
             f"(previous {float(rows[k - 1, 0])!r})",
-            lines[k][0],
+            row_lineno(path, k),
         )
     poses = np.tile(np.eye(4), (rows.shape[0], 1, 1))
     # scipy's conversion without importing scipy (0.3 s): the metrics command reads files.

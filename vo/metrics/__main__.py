@@ -19,7 +19,6 @@ from vo.errors import VOError, report_error
 from vo.metrics.align import ALIGNMENTS
 from vo.metrics.association import TUM_MAX_DIFFERENCE_S, MatchedPoses, match_poses
 from vo.metrics.ate import ate
-from vo.metrics.kitti import kitti_drift
 from vo.metrics.rpe import DELTA_UNITS, PAIR_SOURCES, rpe
 from vo.posefile import read_trajectory
 from vo.registry import POSE_FORMATS
@@ -91,6 +90,9 @@ def evaluate(
     """Run the metric named by ``args.command`` on ``matched`` and return its JSON summary."""
     out: dict[str, float | int | str | None] = {"metric": args.command}
     if args.command == "kitti":
+        # Imported here: the ate and rpe commands do not pay for it (vo.metrics' docstring).
+        from vo.metrics.kitti import kitti_drift
+
         drift = kitti_drift(matched.gt, matched.est)
         out.update(t_rel=drift.t_rel, r_rel=drift.r_rel, segments=drift.segments)
     elif args.command == "ate":
