@@ -6,7 +6,7 @@ import pytest
 
 from tests.commands import run_python
 from vo.errors import ConfigError
-from vo.registry import ENCODERS, REGISTRIES, Registry
+from vo.registry import ENCODERS, REGISTRIES, Registry, accepted_keys, check_keys
 
 
 def test_cli_lists_every_registry_and_plugin() -> None:
@@ -35,3 +35,16 @@ def test_registry_refuses_duplicates_and_configs_without_name() -> None:
         registry.register("a", "second")(list)
     with pytest.raises(ConfigError, match="needs a 'name' key"):
         registry.build({"width": 1})
+
+
+def test_check_keys_names_the_section_the_unknown_keys_and_what_the_factory_takes() -> None:
+    def factory(channels: int, width: float = 1.0, scale: float = 1.0) -> None: ...
+
+    assert accepted_keys(factory, supplied=("channels",)) == ["width", "scale"]
+    check_keys(factory, {"width": 2.0}, "model.x", supplied=("channels",))
+    with pytest.raises(
+        ConfigError,
+        match=r"model.x has unknown key\(s\) \['channels', 'widht'\]; "
+        r"expected some of \['width', 'scale'\] \(try width\)",
+    ):
+        check_keys(factory, {"widht": 2.0, "channels": 3}, "model.x", ("channels",), " (try width)")

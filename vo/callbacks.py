@@ -17,7 +17,6 @@ to zero (a network that can only predict its biases).
 
 from __future__ import annotations
 
-import inspect
 import logging
 import os
 import random
@@ -37,7 +36,7 @@ from vo.checkpoints import read_checkpoint
 from vo.errors import ConfigError
 from vo.files import atomic_write
 from vo.models.encoders import freeze_batch_norm
-from vo.registry import LOGGERS
+from vo.registry import LOGGERS, check_keys
 
 log = logging.getLogger(__name__)
 
@@ -353,15 +352,13 @@ def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
         callbacks.append(LearningRateMonitor(logging_interval="step"))
     watch = options.get("weight_watch")
     if watch is not None:
-        # Checked against the signature, as the refiner's keys are (vo.models.network).
-        allowed = sorted(inspect.signature(WeightWatch).parameters)
-        unknown = sorted(set(watch) - set(allowed))
-        if unknown:
-            raise ConfigError(
-                f"callbacks.weight_watch has unknown key(s) {unknown}; expected {allowed} "
-                "(threshold: a weight magnitude > 0), or callbacks.weight_watch=null to turn "
-                "the watch off"
-            )
+        check_keys(
+            WeightWatch,
+            watch,
+            "callbacks.weight_watch",
+            hint=" (threshold: a weight magnitude > 0), or callbacks.weight_watch=null to turn "
+            "the watch off",
+        )
         callbacks.append(WeightWatch(**watch))
     if options.get("freeze_batch_norm_at") is not None:
         callbacks.append(BatchNormFreeze(options["freeze_batch_norm_at"]))

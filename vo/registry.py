@@ -15,13 +15,39 @@ from __future__ import annotations
 
 import importlib
 import inspect
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 from vo.errors import ConfigError
 
 T = TypeVar("T", bound=Callable[..., Any])
+
+
+def accepted_keys(factory: Callable[..., Any], supplied: Iterable[str] = ()) -> list[str]:
+    """The keyword arguments a config may give ``factory``: its signature's parameters, in
+    order, less ``supplied`` (those its caller passes itself)."""
+    skip = set(supplied)
+    return [p for p in inspect.signature(factory).parameters if p not in skip]
+
+
+def check_keys(
+    factory: Callable[..., Any],
+    cfg: Mapping[str, Any],
+    where: str,
+    supplied: Iterable[str] = (),
+    hint: str = "",
+) -> None:
+    """Raise `ConfigError` naming config section ``where`` if ``cfg`` has keys that
+    ``factory``'s signature does not take (`accepted_keys`), with what it takes and
+    ``hint``. Checking the keys, rather than catching TypeError from the call, keeps a bug
+    inside ``factory`` from reading as a bad config."""
+    accepted = accepted_keys(factory, supplied)
+    unknown = sorted(set(cfg) - set(accepted))
+    if unknown:
+        raise ConfigError(
+            f"{where} has unknown key(s) {unknown}; expected some of {accepted}{hint}"
+        )
 
 
 @dataclass(frozen=True)
@@ -132,13 +158,11 @@ class Registry(Generic[T]):
         """
         plugin = self.get(name, where)
         kwargs = dict(kwargs)
-        # Check the keys against the signature instead of catching TypeError from the call,
-        # which would also turn bugs inside the plugin into "bad arguments".
-        signature = inspect.signature(plugin.factory)
+        # Bound, not just checked with `check_keys`: a missing argument is a config error too.
         try:
-            signature.bind(**kwargs, **extra)
+            inspect.signature(plugin.factory).bind(**kwargs, **extra)
         except TypeError as err:
-            accepted = [p for p in signature.parameters if p not in extra]
+            accepted = accepted_keys(plugin.factory, extra)
             raise ConfigError(
                 f"{self.kind} {plugin.name!r}: bad arguments {kwargs}: {err}; it accepts {accepted}"
             ) from err

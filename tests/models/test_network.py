@@ -220,7 +220,7 @@ def test_bad_inputs_and_configs_are_clear_errors() -> None:
         build_network({**cfg, "decoder": {}})
     with pytest.raises(ConfigError, match=r"missing keys \['refiner'\]"):
         build_network({k: v for k, v in cfg.items() if k != "refiner"})
-    with pytest.raises(ConfigError, match=r"model.refiner: unknown keys \['hidden'\]"):
+    with pytest.raises(ConfigError, match=r"model.refiner has unknown key\(s\) \['hidden'\]"):
         build_network({**cfg, "refiner": {"hidden": 3}})
     with pytest.raises(ConfigError, match="Did you mean 'temporal'"):
         build_network({**cfg, "attention": {"name": "temporl"}})

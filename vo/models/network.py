@@ -38,7 +38,6 @@ frame" is the first image of the call made with ``state=None``.
 
 from __future__ import annotations
 
-import inspect
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -55,7 +54,7 @@ from vo.models.attention import AttentionResult
 from vo.models.convlstm import LSTMState
 from vo.models.memory import MemoryPolicy, MemoryState, empty_memory
 from vo.models.refiner import Refiner
-from vo.registry import ATTENTIONS, ENCODERS, MEMORY_POLICIES, TRACKERS
+from vo.registry import ATTENTIONS, ENCODERS, MEMORY_POLICIES, TRACKERS, check_keys
 
 log = logging.getLogger(__name__)
 
@@ -446,15 +445,7 @@ def _section(cfg: Mapping[str, Any], key: str) -> dict[str, Any]:
 def _build_refiner(
     cfg: Mapping[str, Any], memory_channels: int, observation_channels: int
 ) -> Refiner:
-    allowed = set(inspect.signature(Refiner).parameters) - {
-        "memory_channels",
-        "observation_channels",
-    }
-    unknown = sorted(set(cfg) - allowed)
-    if unknown:
-        raise ConfigError(
-            f"model.refiner: unknown keys {unknown}; expected some of {sorted(allowed)}"
-        )
+    check_keys(Refiner, cfg, "model.refiner", supplied=("memory_channels", "observation_channels"))
     return Refiner(memory_channels, observation_channels, **cfg)
 
 
