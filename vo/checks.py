@@ -29,6 +29,15 @@ parallax memory thresholds (rad, m), read by ``conf/loss/*.yaml`` and
 ``conf/model/memory/parallax.yaml`` by interpolation (``${data.priors.k}``)."""
 
 
+def _section(cfg: Mapping[str, Any], *keys: str) -> Mapping[str, Any]:
+    """The mapping at ``cfg[keys[0]][keys[1]]...``; an empty one where a level is missing or
+    not a mapping (an older checkpoint's config may lack a section)."""
+    for key in keys:
+        value = cfg.get(key)
+        cfg = value if isinstance(value, Mapping) else {}
+    return cfg
+
+
 def training_priors(cfg: Mapping[str, Any]) -> None:
     """A training's data config states the dataset's priors (``data.priors``).
 
@@ -70,9 +79,8 @@ def train_windows_alone(cfg: Mapping[str, Any]) -> None:
     ``train_step`` frames, drawn anew within the step). A data config without
     ``train_windows`` (an older checkpoint's) draws none at random.
     """
-    data = cfg.get("data")
-    windows = data.get("train_windows") if isinstance(data, Mapping) else None
-    count = windows.get("count") if isinstance(windows, Mapping) else None
+    data = _section(cfg, "data")
+    count = _section(data, "train_windows").get("count")
     if count is None:
         return
     step, offset = data.get("train_step", 1), data.get("random_offset", False)
@@ -108,10 +116,9 @@ def freezing_needs_batch_norm(cfg: Mapping[str, Any]) -> None:
     Relates ``callbacks.freeze_batch_norm_at`` with ``model.encoder.batch_norm`` (the network's
     only BatchNorm layers are the encoder's), so the freeze is never a silent no-op.
     """
-    callbacks, model = cfg.get("callbacks"), cfg.get("model")
-    at = callbacks.get("freeze_batch_norm_at") if isinstance(callbacks, Mapping) else None
-    encoder = model.get("encoder") if isinstance(model, Mapping) else None
-    if at is None or not isinstance(encoder, Mapping) or encoder.get("batch_norm"):
+    at = _section(cfg, "callbacks").get("freeze_batch_norm_at")
+    encoder = _section(cfg, "model", "encoder")
+    if at is None or not encoder or encoder.get("batch_norm"):
         return
     raise ConfigError(
         f"callbacks.freeze_batch_norm_at={at} freezes BatchNorm statistics, but encoder "
@@ -128,15 +135,12 @@ def frozen_batch_norm_alone(cfg: Mapping[str, Any]) -> None:
     layer, which would drop the freezing without a word (frozen statistics are the same on
     every process, so there is nothing to synchronise).
     """
-    trainer = cfg.get("trainer")
-    if not (isinstance(trainer, Mapping) and trainer.get("sync_batchnorm")):
+    if not _section(cfg, "trainer").get("sync_batchnorm"):
         return
-    model, callbacks = cfg.get("model"), cfg.get("callbacks")
-    encoder = model.get("encoder") if isinstance(model, Mapping) else None
     frozen = []
-    if isinstance(encoder, Mapping) and encoder.get("frozen_batch_norm"):
+    if _section(cfg, "model", "encoder").get("frozen_batch_norm"):
         frozen.append("model.encoder.frozen_batch_norm=true")
-    at = callbacks.get("freeze_batch_norm_at") if isinstance(callbacks, Mapping) else None
+    at = _section(cfg, "callbacks").get("freeze_batch_norm_at")
     if at is not None:
         frozen.append(f"callbacks.freeze_batch_norm_at={at}")
     if frozen:
