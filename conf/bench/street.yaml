@@ -5,7 +5,8 @@
 # drift has about 50 segments of 100 m).
 data:
   layout: kitti
-  # Generated sequences; the last held_out ones are validated on.
+  # Generated sequences; the last held_out ones are validated on. 72 (64 training streets)
+  # changed t_rel by +0.7 [-8.6, 10.1] on generator seed 1 (README, "Ablation benchmark").
   sequences: 24
   # Frames per sequence (20 s at 10 Hz, 120-230 m).
   frames: 200
