@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vo.errors import DataError
 from vo.posefile import read_trajectory, write_trajectory
 from vo.trajectory import Trajectory
 
@@ -105,8 +106,6 @@ def test_both_row_parsers_read_the_same_numbers(tmp_path: Path, text: str) -> No
 def test_a_bad_row_is_named_by_its_line_after_comments(
     tmp_path: Path, rows: list[str], message: str
 ) -> None:
-    from vo.errors import DataError
-
     path = tmp_path / "00.txt"
     path.write_text("\n".join(["# header", *rows]) + "\n")
     with pytest.raises(DataError, match=message):

@@ -29,7 +29,7 @@ parallax memory thresholds (rad, m), read by ``conf/loss/*.yaml`` and
 ``conf/model/memory/parallax.yaml`` by interpolation (``${data.priors.k}``)."""
 
 
-def _section(cfg: Mapping[str, Any], *keys: str) -> Mapping[str, Any]:
+def _nested(cfg: Mapping[str, Any], *keys: str) -> Mapping[str, Any]:
     """The mapping at ``cfg[keys[0]][keys[1]]...``; an empty one where a level is missing or
     not a mapping (an older checkpoint's config may lack a section)."""
     for key in keys:
@@ -79,8 +79,8 @@ def train_windows_alone(cfg: Mapping[str, Any]) -> None:
     ``train_step`` frames, drawn anew within the step). A data config without
     ``train_windows`` (an older checkpoint's) draws none at random.
     """
-    data = _section(cfg, "data")
-    count = _section(data, "train_windows").get("count")
+    data = _nested(cfg, "data")
+    count = _nested(data, "train_windows").get("count")
     if count is None:
         return
     step, offset = data.get("train_step", 1), data.get("random_offset", False)
@@ -116,8 +116,8 @@ def freezing_needs_batch_norm(cfg: Mapping[str, Any]) -> None:
     Relates ``callbacks.freeze_batch_norm_at`` with ``model.encoder.batch_norm`` (the network's
     only BatchNorm layers are the encoder's), so the freeze is never a silent no-op.
     """
-    at = _section(cfg, "callbacks").get("freeze_batch_norm_at")
-    encoder = _section(cfg, "model", "encoder")
+    at = _nested(cfg, "callbacks").get("freeze_batch_norm_at")
+    encoder = _nested(cfg, "model", "encoder")
     if at is None or not encoder or encoder.get("batch_norm"):
         return
     raise ConfigError(
@@ -135,12 +135,12 @@ def frozen_batch_norm_alone(cfg: Mapping[str, Any]) -> None:
     layer, which would drop the freezing without a word (frozen statistics are the same on
     every process, so there is nothing to synchronise).
     """
-    if not _section(cfg, "trainer").get("sync_batchnorm"):
+    if not _nested(cfg, "trainer").get("sync_batchnorm"):
         return
     frozen = []
-    if _section(cfg, "model", "encoder").get("frozen_batch_norm"):
+    if _nested(cfg, "model", "encoder").get("frozen_batch_norm"):
         frozen.append("model.encoder.frozen_batch_norm=true")
-    at = _section(cfg, "callbacks").get("freeze_batch_norm_at")
+    at = _nested(cfg, "callbacks").get("freeze_batch_norm_at")
     if at is not None:
         frozen.append(f"callbacks.freeze_batch_norm_at={at}")
     if frozen:

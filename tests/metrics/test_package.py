@@ -11,7 +11,7 @@ import vo.metrics
 from tests.commands import run_python
 
 
-def test_every_exported_name_resolves_to_its_module_object() -> None:
+def test_every_exported_name_resolves_to_its_object_not_a_module() -> None:
     for name in vo.metrics.__all__:
         value = getattr(vo.metrics, name)
         assert not isinstance(value, type(vo.metrics)), f"vo.metrics.{name} is a module"
@@ -35,7 +35,7 @@ def test_an_unknown_name_is_an_attribute_error() -> None:
         vo.metrics.drift  # noqa: B018
 
 
-def test_the_ate_command_does_not_import_the_drift_module() -> None:
+def test_the_command_line_module_does_not_import_the_drift_or_baseline_module() -> None:
     code = (
         "import json, sys, vo.metrics.__main__; "
         "print(json.dumps(sorted(m for m in sys.modules if m.startswith('vo.'))))"
