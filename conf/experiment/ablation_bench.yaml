@@ -7,10 +7,11 @@
 # rendered optical flow of the set's own kind of scene (the paper pretrains on FlyingChairs;
 # one encoder for both kinds learns neither flow well, conf/pretrain_flow.yaml), which is
 # required; so each set is its own sweep:
-#   python -m vo.pretrain_flow flow_set.height=64 flow_set.width=192 flow_set.scenes=10 \
+#   python -m vo.pretrain_flow flow_set.height=64 flow_set.width=192 \
 #       steps=3000 step_size=1200 batch_size=16 out=<streets.pth>
 #   python -m vo.pretrain_flow flow_set.layouts=[tum] flow_set.height=64 flow_set.width=192 \
-#       flow_set.scenes=10 steps=3000 step_size=1200 batch_size=16 weight_decay=0 out=<rooms.pth>
+#       flow_set.scenes=10 flow_set.held_out=1 steps=3000 step_size=1200 batch_size=16 \
+#       weight_decay=0 out=<rooms.pth>
 #   python -m vo.train -m +experiment=ablation_bench bench=street model.encoder.pretrained=<streets.pth>
 #   python -m vo.train -m +experiment=ablation_bench bench=rooms model.encoder.pretrained=<rooms.pth>
 #   python tools/collect_results.py <the multirun folder> --mean-over seed

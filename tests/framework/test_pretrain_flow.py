@@ -18,6 +18,7 @@ from vo.registry import ENCODERS
 TINY_FLOW = [
     "flow_set.layouts=[kitti]",
     "flow_set.scenes=2",
+    "flow_set.held_out=1",
     "flow_set.frames=4",
     "flow_set.height=64",
     "flow_set.width=96",
@@ -68,7 +69,7 @@ def test_a_flow_set_of_other_layouts_gets_its_own_folder(tmp_path: Path) -> None
     }
     cache = tmp_path / "cache" / "flow"
     assert roots == {
-        "[kitti]": f"{cache}/v1_kitti_n8_f40_s1000_384x128",
-        "[tum]": f"{cache}/v1_tum_n8_f40_s1000_384x128",
-        "[kitti,tum]": f"{cache}/v1_kitti-tum_n8_f40_s1000_384x128",
+        "[kitti]": f"{cache}/v1_kitti_n40_f40_s1000_384x128",
+        "[tum]": f"{cache}/v1_tum_n40_f40_s1000_384x128",
+        "[kitti,tum]": f"{cache}/v1_kitti-tum_n40_f40_s1000_384x128",
     }
