@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from vo.errors import ConfigError
 from vo.models.attention import channel_weights, masked_softmax
 from vo.registry import ATTENTIONS
 
@@ -32,18 +33,18 @@ def cosine(a: np.ndarray, b: np.ndarray) -> float:
     return float(a.ravel() @ b.ravel() / (np.linalg.norm(a) * np.linalg.norm(b)))
 
 
-def hand_temporal(guide, slots, mask) -> np.ndarray:
+def hand_temporal(guide, slots, mask, scale: float = 1.0) -> np.ndarray:
     out = np.zeros((B, N))
     for b in range(B):
         valid = [i for i in range(N) if mask[b, i]]
-        scores = np.array([cosine(guide[b].numpy(), slots[b, i].numpy()) for i in valid])
+        scores = scale * np.array([cosine(guide[b].numpy(), slots[b, i].numpy()) for i in valid])
         out[b, valid] = np.exp(scores) / np.exp(scores).sum()
     return out
 
 
-def hand_channels(guide: torch.Tensor, feature: torch.Tensor) -> np.ndarray:
-    """``C * softmax_j cos(guide_j, feature_j)`` for one ``(C, H, W)`` pair."""
-    scores = np.array([cosine(guide[j].numpy(), feature[j].numpy()) for j in range(C)])
+def hand_channels(guide: torch.Tensor, feature: torch.Tensor, scale: float = 1.0) -> np.ndarray:
+    """``C * softmax_j (scale * cos(guide_j, feature_j))`` for one ``(C, H, W)`` pair."""
+    scores = scale * np.array([cosine(guide[j].numpy(), feature[j].numpy()) for j in range(C)])
     return C * np.exp(scores) / np.exp(scores).sum()
 
 
@@ -77,12 +78,20 @@ def test_temporal_selects_the_weighted_sum_and_leaves_the_observation() -> None:
     assert result.spatial is None and result.spatial_obs is None
 
 
-def test_spatial_temporal_matches_the_hand_formula() -> None:
+@pytest.mark.parametrize(("temporal_scale", "channel_scale"), [(1.0, 1.0), (7.0, 0.5)])
+def test_spatial_temporal_matches_the_hand_formula(
+    temporal_scale: float, channel_scale: float
+) -> None:
     guide, slots, mask, observation = inputs(3)
-    result = ATTENTIONS.build({"name": "spatial_temporal"})(guide, slots, mask, observation)
-    alpha = hand_temporal(guide, slots, mask)
-    beta = np.array([[hand_channels(guide[b], slots[b, i]) for i in range(N)] for b in range(B)])
-    beta_obs = np.array([hand_channels(guide[b], observation[b]) for b in range(B)])
+    cfg = {"name": "spatial_temporal"}
+    if temporal_scale != 1.0:
+        cfg |= {"temporal_scale": temporal_scale, "channel_scale": channel_scale}
+    result = ATTENTIONS.build(cfg)(guide, slots, mask, observation)
+    alpha = hand_temporal(guide, slots, mask, temporal_scale)
+    beta = np.array(
+        [[hand_channels(guide[b], slots[b, i], channel_scale) for i in range(N)] for b in range(B)]
+    )
+    beta_obs = np.array([hand_channels(guide[b], observation[b], channel_scale) for b in range(B)])
     np.testing.assert_allclose(result.spatial.numpy(), beta, atol=1e-12)
     np.testing.assert_allclose(result.spatial_obs.numpy(), beta_obs, atol=1e-12)
     memory = np.einsum("bn,bnc,bnchw->bchw", alpha, beta, slots.numpy())
@@ -144,6 +153,41 @@ def test_feature_magnitudes_are_kept(name: str) -> None:
     out = attention(guide, slots, mask, observation)
     ratio = out.observation.norm() / observation.norm()
     assert 0.5 < float(ratio) < 2.0
+
+
+def test_the_temporal_scale_multiplies_the_cosines() -> None:
+    guide, slots, mask, observation = inputs(9)
+    result = ATTENTIONS.build({"name": "temporal", "temporal_scale": 3.0})(
+        guide, slots, mask, observation
+    )
+    np.testing.assert_allclose(
+        result.temporal.numpy(), hand_temporal(guide, slots, mask, 3.0), atol=1e-12
+    )
+    # A larger scale concentrates the weights: lower entropy than the paper's scale 1.
+    paper = ATTENTIONS.build({"name": "temporal"})(guide, slots, mask, observation).temporal
+    entropy = [-(w[w > 0] * w[w > 0].log()).sum() for w in (result.temporal, paper)]
+    assert entropy[0] < entropy[1]
+
+
+def test_a_huge_scale_selects_the_most_similar_slot_without_overflow() -> None:
+    # exp(1e4 * cos) overflows in any float type without the max-subtraction.
+    guide, slots, mask, observation = inputs(10)
+    for dtype in (torch.float32, torch.float64):
+        alpha = ATTENTIONS.build({"name": "temporal", "temporal_scale": 1e4})(
+            guide.to(dtype), slots.to(dtype), mask, observation.to(dtype)
+        ).temporal
+        assert torch.isfinite(alpha).all()
+        hand = hand_temporal(guide, slots, mask)  # same argmax as any positive scale
+        np.testing.assert_array_equal(alpha.argmax(-1).numpy(), hand.argmax(-1))
+        np.testing.assert_allclose(alpha.max(-1).values.double().numpy(), 1.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("value", [0, -1.0, True, "big"])
+def test_a_scale_that_is_not_a_positive_number_is_refused(value: object) -> None:
+    with pytest.raises(ConfigError, match=rf"model.attention.temporal_scale={value!r}: expected"):
+        ATTENTIONS.build({"name": "temporal", "temporal_scale": value})
+    with pytest.raises(ConfigError, match=r"model.attention.channel_scale=.*: expected a number"):
+        ATTENTIONS.build({"name": "spatial_temporal", "channel_scale": value})
 
 
 def test_masked_softmax_of_an_empty_row_is_zero_not_nan() -> None:

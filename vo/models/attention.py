@@ -13,10 +13,14 @@ observation ``X_t`` ``(B, C, h, w)``.
   ``C``, i.e. 1024 times, before the fusion convs).
 - ``M' = sum_i alpha_i (beta_i * m_i)``; the observation gets the channel weights of
   ``S(O_j, X_j)``: ``X'_j = beta^X_j X_j``.
+- Scales (an extension; 1 is the paper): ``temporal_scale`` and ``channel_scale`` multiply the
+  cosines inside their softmaxes. A cosine lies in ``[-1, 1]``, so at scale 1 two slots'
+  weights differ at most ``e^2`` times, and memory states that all resemble the guide get
+  nearly equal weights: the street benchmark's full models gave an entropy ratio of 0.999
+  (``val/attention_entropy_ratio``, 1 = the ``average`` ablation).
 
 Plugins: ``spatial_temporal`` (the paper), ``temporal`` (``beta = 1``, ``X' = X``),
 ``average`` (uniform ``alpha`` over the valid slots, ``beta = 1``). None has parameters.
-Cosine similarities lie in ``[-1, 1]``, so the exponentials need no max-subtraction.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
+from vo.errors import ConfigError
 from vo.registry import ATTENTIONS
 
 COS_EPS = 1e-8
@@ -55,13 +60,18 @@ def masked_softmax(scores: Tensor, mask: Tensor) -> Tensor:
     """Softmax over the last dimension restricted to ``mask``; zero elsewhere.
 
     Args:
-        scores: ``(..., N)`` bounded scores (cosine similarities).
+        scores: ``(..., N)`` scores (scaled cosine similarities); the entries outside
+            ``mask`` are never read.
         mask: ``(..., N)`` bool; a row with no true entry gives all zeros.
 
     Returns:
         ``(..., N)`` weights summing to one over the valid entries.
     """
-    weights = torch.exp(scores) * mask
+    masked = scores.masked_fill(~mask, float("-inf"))
+    # The largest valid score is subtracted, so no scale overflows the exponential. A shift
+    # leaves a softmax and its gradient unchanged, hence detached; an empty row keeps 0.
+    peak = masked.amax(-1, keepdim=True).detach()
+    weights = torch.exp(masked - torch.where(torch.isfinite(peak), peak, torch.zeros_like(peak)))
     return weights / weights.sum(-1, keepdim=True).clamp_min(torch.finfo(weights.dtype).tiny)
 
 
@@ -78,13 +88,14 @@ def _total_norms(channel_norms: Tensor) -> Tensor:
     return (channel_norms * channel_norms).sum(-1).clamp_min(COS_EPS**2).sqrt()
 
 
-def temporal_weights(guide: Tensor, slots: Tensor, mask: Tensor) -> Tensor:
-    """``alpha_i = softmax_i cos(O, m_i)`` over the valid slots.
+def temporal_weights(guide: Tensor, slots: Tensor, mask: Tensor, scale: float = 1.0) -> Tensor:
+    """``alpha_i = softmax_i (scale * cos(O, m_i))`` over the valid slots.
 
     Args:
         guide: ``(B, C, h, w)``.
         slots: ``(B, N, C, h, w)``.
         mask: ``(B, N)`` bool.
+        scale: multiplies the cosines (1: the paper).
 
     Returns:
         ``(B, N)``.
@@ -92,15 +103,16 @@ def temporal_weights(guide: Tensor, slots: Tensor, mask: Tensor) -> Tensor:
     g, m = guide.flatten(1), slots.flatten(2)
     # Dot products and norms directly: no guide copy broadcast over the N slots.
     dots = torch.einsum("bk,bnk->bn", g, m)
-    return masked_softmax(dots / (_norms(g)[:, None] * _norms(m)), mask)
+    return masked_softmax(scale * dots / (_norms(g)[:, None] * _norms(m)), mask)
 
 
-def channel_weights(guide: Tensor, features: Tensor) -> Tensor:
-    """``beta_j = C * softmax_j cos(O_j, F_j)``: per-channel weights with mean 1.
+def channel_weights(guide: Tensor, features: Tensor, scale: float = 1.0) -> Tensor:
+    """``beta_j = C * softmax_j (scale * cos(O_j, F_j))``: per-channel weights with mean 1.
 
     Args:
         guide: ``(B, C, h, w)``.
         features: ``(B, C, h, w)`` or ``(B, N, C, h, w)``.
+        scale: multiplies the cosines (1: the paper).
 
     Returns:
         ``(B, C)`` or ``(B, N, C)``.
@@ -113,7 +125,7 @@ def channel_weights(guide: Tensor, features: Tensor) -> Tensor:
     else:
         dots = (g * f).sum(-1)
         g_norms = _norms(g)
-    return _channel_softmax(dots / (g_norms * _norms(f)))
+    return _channel_softmax(scale * dots / (g_norms * _norms(f)))
 
 
 def _channel_softmax(scores: Tensor) -> Tensor:
@@ -121,7 +133,12 @@ def _channel_softmax(scores: Tensor) -> Tensor:
 
 
 def spatial_temporal_weights(
-    guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
+    guide: Tensor,
+    slots: Tensor,
+    mask: Tensor,
+    observation: Tensor,
+    temporal_scale: float = 1.0,
+    channel_scale: float = 1.0,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """`temporal_weights`, `channel_weights` of the slots and of the observation, sharing work.
 
@@ -134,6 +151,8 @@ def spatial_temporal_weights(
         slots: ``(B, N, C, h, w)``.
         mask: ``(B, N)`` bool.
         observation: ``(B, C, h, w)``.
+        temporal_scale, channel_scale: multiply the cosines of ``alpha`` and of ``beta`` /
+            ``beta_obs`` (1: the paper).
 
     Returns:
         ``alpha (B, N)``, ``beta (B, N, C)`` and ``beta_obs (B, C)``.
@@ -143,14 +162,22 @@ def spatial_temporal_weights(
     # which CPUs run (and differentiate) one at a time.
     dots = (g[:, None] * m).sum(-1)
     g_norms, m_norms = torch.linalg.vector_norm(g, dim=-1), torch.linalg.vector_norm(m, dim=-1)
-    alpha = masked_softmax(
-        dots.sum(-1) / (_total_norms(g_norms)[:, None] * _total_norms(m_norms)), mask
-    )
+    cosines = dots.sum(-1) / (_total_norms(g_norms)[:, None] * _total_norms(m_norms))
+    alpha = masked_softmax(temporal_scale * cosines, mask)
     g_norms = g_norms.clamp_min(COS_EPS)
-    beta = _channel_softmax(dots / (g_norms[:, None] * m_norms.clamp_min(COS_EPS)))
+    beta = _channel_softmax(channel_scale * dots / (g_norms[:, None] * m_norms.clamp_min(COS_EPS)))
     obs_dots = (g * x).sum(-1)
-    beta_obs = _channel_softmax(obs_dots / (g_norms * _norms(x)))
+    beta_obs = _channel_softmax(channel_scale * obs_dots / (g_norms * _norms(x)))
     return alpha, beta, beta_obs
+
+
+def _check_scale(name: str, value: float) -> float:
+    # bool is an int: `temporal_scale: true` would silently mean 1.
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise ConfigError(
+            f"model.attention.{name}={value!r}: expected a number > 0 (1 is the paper's)"
+        )
+    return float(value)
 
 
 def _check(guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor, spatial: bool) -> None:
@@ -179,14 +206,26 @@ def _check(guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor, spat
     "spatial_temporal", "temporal softmax of cosine similarity x channel weights (paper)"
 )
 class SpatialTemporalAttention(nn.Module):
-    """The paper's attention: temporal weights over slots and channel weights within each."""
+    """The paper's attention: temporal weights over slots and channel weights within each.
+
+    Args:
+        temporal_scale: multiplies the cosines of the temporal softmax (1: the paper).
+        channel_scale: multiplies the cosines of the channel softmaxes (1: the paper).
+    """
+
+    def __init__(self, temporal_scale: float = 1.0, channel_scale: float = 1.0) -> None:
+        super().__init__()
+        self.temporal_scale = _check_scale("temporal_scale", temporal_scale)
+        self.channel_scale = _check_scale("channel_scale", channel_scale)
 
     def forward(
         self, guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
     ) -> AttentionResult:
         """Select memory and re-weight the observation (shapes in the module docstring)."""
         _check(guide, slots, mask, observation, spatial=True)
-        alpha, beta, beta_obs = spatial_temporal_weights(guide, slots, mask, observation)
+        alpha, beta, beta_obs = spatial_temporal_weights(
+            guide, slots, mask, observation, self.temporal_scale, self.channel_scale
+        )
         weights = alpha[..., None] * beta
         memory = (weights[..., None, None] * slots).sum(1)
         return AttentionResult(
@@ -196,14 +235,22 @@ class SpatialTemporalAttention(nn.Module):
 
 @ATTENTIONS.register("temporal", "temporal attention only: softmax of cosine similarity over slots")
 class TemporalAttention(nn.Module):
-    """Temporal weights only (ablation "w/o spatial attention"): ``beta = 1``, ``X' = X``."""
+    """Temporal weights only (ablation "w/o spatial attention"): ``beta = 1``, ``X' = X``.
+
+    Args:
+        temporal_scale: multiplies the cosines of the temporal softmax (1: the paper).
+    """
+
+    def __init__(self, temporal_scale: float = 1.0) -> None:
+        super().__init__()
+        self.temporal_scale = _check_scale("temporal_scale", temporal_scale)
 
     def forward(
         self, guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
     ) -> AttentionResult:
         """Select memory by ``alpha`` (shapes in the module docstring)."""
         _check(guide, slots, mask, observation, spatial=False)
-        alpha = temporal_weights(guide, slots, mask)
+        alpha = temporal_weights(guide, slots, mask, self.temporal_scale)
         return AttentionResult(torch.einsum("bn,bnchw->bchw", alpha, slots), observation, alpha)
 
 
