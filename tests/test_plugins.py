@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import inspect
+
 import pytest
 
 from tests.commands import run_python
 from vo.errors import ConfigError
-from vo.registry import ENCODERS, REGISTRIES, Registry, accepted_keys, check_keys
+from vo.registry import ATTENTIONS, ENCODERS, REGISTRIES, Registry, accepted_keys, check_keys
 
 
 def test_cli_lists_every_registry_and_plugin() -> None:
@@ -48,3 +50,19 @@ def test_check_keys_names_the_section_the_unknown_keys_and_what_the_factory_take
         r"expected some of \['width', 'scale'\] \(try width\)",
     ):
         check_keys(factory, {"widht": 2.0, "channels": 3}, "model.x", ("channels",), " (try width)")
+
+
+def test_every_config_group_plugin_declares_its_arguments() -> None:
+    # A plugin whose signature takes *args or **kwargs (an nn.Module without its own
+    # __init__) passes any config key through the registry's check, then fails in the call.
+    for group, registry in REGISTRIES.items():
+        for plugin in registry:
+            kinds = {p.kind for p in inspect.signature(plugin.factory).parameters.values()}
+            assert not kinds & {inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD}, (
+                f"{group} {plugin.name!r}: {inspect.signature(plugin.factory)}"
+            )
+
+
+def test_an_unknown_key_of_a_plugin_without_arguments_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match=r"attention 'average': bad arguments \{'bogus': 1\}"):
+        ATTENTIONS.build({"name": "average", "bogus": 1})

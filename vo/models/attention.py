@@ -258,6 +258,11 @@ class TemporalAttention(nn.Module):
 class AverageAttention(nn.Module):
     """Mean of the valid slots (ablation "w/o temporal attention"); the guide is unused."""
 
+    def __init__(self) -> None:
+        # Declared so that the registry's argument check sees no arguments: the inherited
+        # nn.Module signature, (*args, **kwargs), would let any config key through.
+        super().__init__()
+
     def forward(
         self, guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
     ) -> AttentionResult:
