@@ -37,8 +37,9 @@ flow_set:
   layouts: [kitti]
   # Scenes per layout; the last `held_out` of each are only scored. Rendering is cheap (about
   # 0.25 s a scene at 64x192); the steps, not the scenes, set the time. 40 against 10 at 64x192
-  # (streets, one pretraining each): held-out EPE 1.15 against 1.20 px on the same 4 scenes, but
-  # the street pose models trained from it much better (README, "Pretraining the encoder").
+  # (streets): held-out EPE 1.15 against 1.20 px on the same 4 scenes; its street pose models
+  # were better than one 10-scene encoder's and as good as another's (README, "Pretraining the
+  # encoder").
   scenes: 40
   # Frames per scene (10 Hz: streets 0.5-1.2 m a frame, rooms about 3 cm).
   frames: 40
@@ -49,7 +50,8 @@ flow_set:
   # Image width in pixels: the pose training's data.width.
   width: 384
   # Scenes per layout held out to score the flow. Several: one scene's flow can be ten times
-  # another's (an abrupt room turn moves the view by 40% of its width), so one is no score.
+  # another's (an abrupt room turn moves the view by 40% of its width), so one scene is not a
+  # reliable score.
   held_out: 4
 # Largest frame gap of a pair (1: consecutive frames; 2 also pairs every other frame).
 max_gap: 2

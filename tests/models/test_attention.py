@@ -172,7 +172,7 @@ def test_the_temporal_scale_multiplies_the_cosines() -> None:
 def test_a_huge_scale_selects_the_most_similar_slot_without_overflow() -> None:
     # exp(1e4 * cos) overflows in any float type without the max-subtraction.
     guide, slots, mask, observation = inputs(10)
-    for dtype in (torch.float32, torch.float64):
+    for dtype in (torch.bfloat16, torch.float32, torch.float64):
         alpha = ATTENTIONS.build({"name": "temporal", "temporal_scale": 1e4})(
             guide.to(dtype), slots.to(dtype), mask, observation.to(dtype)
         ).temporal
@@ -182,11 +182,41 @@ def test_a_huge_scale_selects_the_most_similar_slot_without_overflow() -> None:
         np.testing.assert_allclose(alpha.max(-1).values.double().numpy(), 1.0, atol=1e-6)
 
 
-@pytest.mark.parametrize("value", [0, -1.0, True, "big"])
-def test_a_scale_that_is_not_a_positive_number_is_refused(value: object) -> None:
-    with pytest.raises(ConfigError, match=rf"model.attention.temporal_scale={value!r}: expected"):
+def test_masked_entries_never_reach_the_weights_or_the_gradient() -> None:
+    # Invalid slots may hold anything (NaN, inf); an empty row gives zeros, not NaN.
+    scores = torch.tensor(
+        [[0.3, float("nan"), float("inf"), -0.2], [float("nan"), 1.0, 2.0, float("-inf")]],
+        dtype=torch.float64,
+        requires_grad=True,
+    )
+    mask = torch.tensor([[True, False, False, True], [False, False, False, False]])
+    weights = masked_softmax(scores, mask)
+    hand = np.exp([0.3, -0.2]) / np.exp([0.3, -0.2]).sum()
+    np.testing.assert_allclose(weights[0, [0, 3]].detach().numpy(), hand, atol=1e-15)
+    assert (weights[0, [1, 2]] == 0).all() and (weights[1] == 0).all()
+    (weights * torch.arange(4.0, dtype=torch.float64)).sum().backward()
+    assert torch.isfinite(scores.grad).all()
+    assert (scores.grad[0, [1, 2]] == 0).all() and (scores.grad[1] == 0).all()
+
+
+def test_the_channel_scale_multiplies_the_channel_cosines() -> None:
+    guide, slots, _, observation = inputs(11)
+    beta = channel_weights(guide, slots, scale=4.0)
+    hand = np.array(
+        [[hand_channels(guide[b], slots[b, i], 4.0) for i in range(N)] for b in range(B)]
+    )
+    np.testing.assert_allclose(beta.numpy(), hand, atol=1e-12)
+    beta_obs = channel_weights(guide, observation, scale=4.0)
+    hand_obs = np.array([hand_channels(guide[b], observation[b], 4.0) for b in range(B)])
+    np.testing.assert_allclose(beta_obs.numpy(), hand_obs, atol=1e-12)
+
+
+@pytest.mark.parametrize("value", [0, -1.0, float("inf"), float("nan"), True, "big"])
+def test_a_scale_that_is_not_a_finite_positive_number_is_refused(value: object) -> None:
+    with pytest.raises(ConfigError, match=rf"model.attention.temporal_scale={value!r}: expected a"):
         ATTENTIONS.build({"name": "temporal", "temporal_scale": value})
-    with pytest.raises(ConfigError, match=r"model.attention.channel_scale=.*: expected a number"):
+    expected = r"model.attention.channel_scale=.*: expected a finite number > 0"
+    with pytest.raises(ConfigError, match=expected):
         ATTENTIONS.build({"name": "spatial_temporal", "channel_scale": value})
 
 

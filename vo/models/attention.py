@@ -20,11 +20,13 @@ observation ``X_t`` ``(B, C, h, w)``.
   (``val/attention_entropy_ratio``, 1 = the ``average`` ablation).
 
 Plugins: ``spatial_temporal`` (the paper), ``temporal`` (``beta = 1``, ``X' = X``),
-``average`` (uniform ``alpha`` over the valid slots, ``beta = 1``). None has parameters.
+``average`` (uniform ``alpha`` over the valid slots, ``beta = 1``). None has learned
+parameters.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -173,9 +175,10 @@ def spatial_temporal_weights(
 
 def _check_scale(name: str, value: float) -> float:
     # bool is an int: `temporal_scale: true` would silently mean 1.
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if not number or not 0 < value < math.inf:
         raise ConfigError(
-            f"model.attention.{name}={value!r}: expected a number > 0 (1 is the paper's)"
+            f"model.attention.{name}={value!r}: expected a finite number > 0 (1 is the paper's)"
         )
     return float(value)
 
