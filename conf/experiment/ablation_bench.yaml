@@ -17,7 +17,8 @@
 #   python tools/collect_results.py <the multirun folder> --mean-over seed
 # These settings were chosen on generator seed 1's sets (data.seed=1: other scenes); the
 # benchmark reports on seed 0's held-out sequences (README, "Ablation benchmark", which also
-# has its measured times on 2 cores, about 40 min per set plus 4.5 min per pretraining).
+# has its measured times on 2 cores in float32: 45.5 min for the street set's 18 runs plus
+# 5.5 min for its pretraining).
 # Other seeds: add `seed=4,5,6` (a command-line sweep replaces the one below).
 defaults:
   - /bench: street
