@@ -38,8 +38,8 @@ flow_set:
   # Scenes per layout; the last `held_out` of each are only scored. Rendering is cheap (about
   # 0.25 s a scene at 64x192); the steps, not the scenes, set the time. 40 against 10 at 64x192
   # (streets): held-out EPE 1.15 against 1.20 px on the same 4 scenes; its street pose models
-  # were better than one 10-scene encoder's and as good as another's (README, "Pretraining the
-  # encoder").
+  # beat one 10-scene encoder's (ATE -5.1 m [-8.7, -1.5], three seeds) and did not differ from
+  # another's (-1.4 [-5.1, 2.3]) (README, "Pretraining the encoder").
   scenes: 40
   # Frames per scene (10 Hz: streets 0.5-1.2 m a frame, rooms about 3 cm).
   frames: 40

@@ -83,10 +83,10 @@ def test_spatial_temporal_matches_the_hand_formula(
     temporal_scale: float, channel_scale: float
 ) -> None:
     guide, slots, mask, observation = inputs(3)
-    cfg = {"name": "spatial_temporal"}
-    if temporal_scale != 1.0:
-        cfg |= {"temporal_scale": temporal_scale, "channel_scale": channel_scale}
-    result = ATTENTIONS.build(cfg)(guide, slots, mask, observation)
+    cfg = {"name": "spatial_temporal", "temporal_scale": temporal_scale}
+    result = ATTENTIONS.build(cfg | {"channel_scale": channel_scale})(
+        guide, slots, mask, observation
+    )
     alpha = hand_temporal(guide, slots, mask, temporal_scale)
     beta = np.array(
         [[hand_channels(guide[b], slots[b, i], channel_scale) for i in range(N)] for b in range(B)]
@@ -199,14 +199,19 @@ def test_masked_entries_never_reach_the_weights_or_the_gradient() -> None:
     assert (scores.grad[0, [1, 2]] == 0).all() and (scores.grad[1] == 0).all()
 
 
-def test_the_channel_scale_multiplies_the_channel_cosines() -> None:
-    guide, slots, _, observation = inputs(11)
-    beta = channel_weights(guide, slots, scale=4.0)
+def test_the_channel_scale_alone_multiplies_the_channel_cosines() -> None:
+    guide, slots, mask, observation = inputs(11)
+    result = ATTENTIONS.build({"name": "spatial_temporal", "channel_scale": 4.0})(
+        guide, slots, mask, observation
+    )
+    beta, beta_obs = result.spatial, result.spatial_obs
     hand = np.array(
         [[hand_channels(guide[b], slots[b, i], 4.0) for i in range(N)] for b in range(B)]
     )
     np.testing.assert_allclose(beta.numpy(), hand, atol=1e-12)
-    beta_obs = channel_weights(guide, observation, scale=4.0)
+    np.testing.assert_allclose(
+        result.temporal.numpy(), hand_temporal(guide, slots, mask), atol=1e-12
+    )
     hand_obs = np.array([hand_channels(guide[b], observation[b], 4.0) for b in range(B)])
     np.testing.assert_allclose(beta_obs.numpy(), hand_obs, atol=1e-12)
 

@@ -71,9 +71,10 @@ def masked_softmax(scores: Tensor, mask: Tensor) -> Tensor:
     """
     masked = scores.masked_fill(~mask, float("-inf"))
     # The largest valid score is subtracted, so no scale overflows the exponential. A shift
-    # leaves a softmax and its gradient unchanged, hence detached; an empty row keeps 0.
-    peak = masked.amax(-1, keepdim=True).detach()
-    weights = torch.exp(masked - torch.where(torch.isfinite(peak), peak, torch.zeros_like(peak)))
+    # leaves a softmax and its gradient unchanged, hence detached; an empty row (all -inf)
+    # is shifted by 0.
+    peak = masked.amax(-1, keepdim=True).detach().nan_to_num(neginf=0.0)
+    weights = torch.exp(masked - peak)
     return weights / weights.sum(-1, keepdim=True).clamp_min(torch.finfo(weights.dtype).tiny)
 
 
@@ -108,13 +109,12 @@ def temporal_weights(guide: Tensor, slots: Tensor, mask: Tensor, scale: float = 
     return masked_softmax(scale * dots / (_norms(g)[:, None] * _norms(m)), mask)
 
 
-def channel_weights(guide: Tensor, features: Tensor, scale: float = 1.0) -> Tensor:
-    """``beta_j = C * softmax_j (scale * cos(O_j, F_j))``: per-channel weights with mean 1.
+def channel_weights(guide: Tensor, features: Tensor) -> Tensor:
+    """``beta_j = C * softmax_j cos(O_j, F_j)``: per-channel weights with mean 1.
 
     Args:
         guide: ``(B, C, h, w)``.
         features: ``(B, C, h, w)`` or ``(B, N, C, h, w)``.
-        scale: multiplies the cosines (1: the paper).
 
     Returns:
         ``(B, C)`` or ``(B, N, C)``.
@@ -127,7 +127,7 @@ def channel_weights(guide: Tensor, features: Tensor, scale: float = 1.0) -> Tens
     else:
         dots = (g * f).sum(-1)
         g_norms = _norms(g)
-    return _channel_softmax(scale * dots / (g_norms * _norms(f)))
+    return _channel_softmax(dots / (g_norms * _norms(f)))
 
 
 def _channel_softmax(scores: Tensor) -> Tensor:
@@ -178,7 +178,8 @@ def _check_scale(name: str, value: float) -> float:
     number = isinstance(value, int | float) and not isinstance(value, bool)
     if not number or not 0 < value < math.inf:
         raise ConfigError(
-            f"model.attention.{name}={value!r}: expected a finite number > 0 (1 is the paper's)"
+            f"model.attention.{name}={value!r}: expected a finite number > 0; set "
+            f"model.attention.{name}=1 for the paper's attention"
         )
     return float(value)
 
