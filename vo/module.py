@@ -12,7 +12,8 @@ translational RPE over pairs ``val.rpe_seconds`` apart, RMSE in m/s for 1 s: the
 Table 3 metric), the same for the baseline under ``val/baseline/*``,
 ``val/window_loss``, the memory statistics of `memory_statistics` (``val/memory_slots``,
 ``val/memory_stored``, ``val/attention_entropy``, ``val/attention_entropy_ratio``; not for
-the tracking-only variant) and a top-view trajectory figure per sequence
+the tracking-only variant; with the paper's channel attention also ``val/channel_weight_sd``
+and ``val/channel_weight_obs_sd``) and a top-view trajectory figure per sequence
 (``val/trajectory/<seq>``, TensorBoard and wandb). Under DDP every process validates whole
 sequences of its own: the metrics' states and the per-sequence results and trajectories
 are gathered, so every number (and figure, drawn by rank 0) covers all sequences.
@@ -47,6 +48,8 @@ _MEAN_NAMES = (
     "memory_stored",
     "attention_entropy",
     "attention_entropy_ratio",
+    "channel_weight_sd",
+    "channel_weight_obs_sd",
 )
 """Validation means logged as ``val/<name>``: the window loss and `memory_statistics`."""
 
@@ -107,14 +110,21 @@ def attention_entropy(weights: torch.Tensor, mask: torch.Tensor) -> torch.Tensor
 
 
 def memory_statistics(
-    mask: torch.Tensor, stored: torch.Tensor, weights: torch.Tensor | None
+    mask: torch.Tensor,
+    stored: torch.Tensor,
+    weights: torch.Tensor | None,
+    channel: torch.Tensor | None = None,
+    channel_obs: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
-    """Per-step statistics of the memory and of the temporal attention over it.
+    """Per-step statistics of the memory and of the attention over it.
 
     Args:
         mask: ``(B, K, N)`` bool buffer validity after each step.
         stored: ``(B, K)`` bool, which steps entered the buffer.
         weights: ``(B, K, N)`` temporal attention weights, or ``None`` (no attention).
+        channel: ``(B, K, N, C)`` channel weights ``beta`` of the slots (mean 1 over ``C``,
+            `vo.models.attention.channel_weights`), or ``None`` (no channel attention).
+        channel_obs: ``(B, K, C)`` channel weights of the observation, or ``None``.
 
     Returns:
         Flat per-step tensors: ``memory_slots`` ``(B*K,)`` valid slots after the step;
@@ -123,7 +133,11 @@ def memory_statistics(
         with weights also ``attention_entropy`` ``(B*K,)`` in nats and
         ``attention_entropy_ratio`` ``(M,)``: the entropy over ``log(valid slots)`` of the
         ``M`` steps with at least two valid slots (1: uniform weights as in the ``average``
-        ablation, lower: attention selects slots).
+        ablation, lower: attention selects slots);
+        with channel weights also ``channel_weight_sd`` ``(V,)``, the standard deviation
+        over channels of each valid slot's ``beta`` (``V`` valid slots over all steps), and
+        with ``channel_obs`` ``channel_weight_obs_sd`` ``(B*K,)``. The weights' mean is 1,
+        so 0 means every channel weighs 1, as in the ``temporal`` ablation.
     """
     valid = mask.sum(-1)
     stats = {"memory_slots": valid.flatten().double(), "memory_stored": stored.flatten().double()}
@@ -132,6 +146,10 @@ def memory_statistics(
         several = valid >= 2
         stats["attention_entropy"] = entropy.flatten()
         stats["attention_entropy_ratio"] = entropy[several] / valid[several].double().log()
+    if channel is not None:
+        stats["channel_weight_sd"] = channel.double().std(-1, correction=0)[mask.bool()]
+    if channel_obs is not None:
+        stats["channel_weight_obs_sd"] = channel_obs.double().std(-1, correction=0).flatten()
     return stats
 
 
@@ -228,7 +246,13 @@ class VOModule(L.LightningModule):
         batch_size = batch["images"].shape[0]
         self.val_means["window_loss"].update(losses["loss"].detach().double(), batch_size)
         if self.net.attention is not None:
-            stats = memory_statistics(output.memory_mask, output.stored, output.attention)
+            stats = memory_statistics(
+                output.memory_mask,
+                output.stored,
+                output.attention,
+                output.spatial,
+                output.spatial_obs,
+            )
             for name, values in stats.items():
                 self.val_means[name].update(values)
         poses = window_poses(output).double().cpu().numpy()

@@ -1,9 +1,10 @@
 """Dashboards: what a validation logs reaches TensorBoard and (offline) wandb, read back.
 
 One real two-job multirun on the tiny config logs to TensorBoard and wandb at once
-(``logger=[tensorboard,wandb]``); the jobs are the ``ablation_temp`` and ``ablation_spat``
-experiments with the ``all`` memory policy, whose memory statistics are known exactly
-(every step stored; uniform attention weights for ``temp``).
+(``logger=[tensorboard,wandb]``); the jobs are the ``ablation_temp``, ``ablation_spat`` and
+``full`` experiments with the ``all`` memory policy, whose memory statistics are known exactly
+(every step stored; uniform attention weights for ``temp``), and only ``full``'s attention
+has channel weights.
 
 TensorBoard is read with its own ``EventAccumulator``. wandb's offline run is read from its
 transaction log ``wandb/offline-run-*/run-<id>.wandb``: LevelDB's log format (a 7-byte
@@ -41,12 +42,13 @@ from vo.module import attention_entropy, memory_statistics
 # (a few batches, not whole sequences) must neither fail nor log.
 FAST = ["trainer.max_steps=2", "trainer.val_check_interval=8", "trainer.num_sanity_val_steps=1"]
 # (experiment, its attention plugin) in job order.
-JOBS = (("ablation_temp", "average"), ("ablation_spat", "temporal"))
+JOBS = (("ablation_temp", "average"), ("ablation_spat", "temporal"), ("full", "spatial_temporal"))
 # The tiny windows have 4 frames, so 3 steps; the `all` policy stores each, and with the
 # window memory scope (the default) every step reads the whole window's 3 slots.
 MEAN_SLOTS = 3.0
 UNIFORM_ENTROPY = math.log(3)
 STATS = ("memory_slots", "memory_stored", "attention_entropy", "attention_entropy_ratio")
+CHANNEL_STATS = ("val/channel_weight_sd", "val/channel_weight_obs_sd")
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +63,7 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
             [
                 "logger=[tensorboard,wandb]",
                 "model/memory=all",
-                f"+experiment={JOBS[0][0]},{JOBS[1][0]}",
+                "+experiment=" + ",".join(experiment for experiment, _ in JOBS),
                 *FAST,
                 f"hydra.sweep.dir={sweep}",
             ],
@@ -92,7 +94,7 @@ def _events(job: Path) -> EventAccumulator:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("index", [0, 1])
+@pytest.mark.parametrize("index", range(len(JOBS)))
 def test_tensorboard_holds_scalars_statistics_and_trajectory_image(sweep: Path, index: int) -> None:
     job = _job(sweep, index)
     events = _events(job)
@@ -117,6 +119,12 @@ def test_tensorboard_holds_scalars_statistics_and_trajectory_image(sweep: Path, 
         assert ratio == pytest.approx(1.0, rel=1e-6)
     else:  # softmax of cosine similarities: below uniform, above zero
         assert 0.0 < entropy < UNIFORM_ENTROPY and 0.0 < ratio < 1.0
+    if JOBS[index][1] == "spatial_temporal":
+        # C * softmax of cosines in [-1, 1]: every weight within e^-2..e^2 of the mean 1.
+        for tag in CHANNEL_STATS:
+            assert 0.0 < scalars[tag][-1].value < math.e**2
+    else:  # no channel weights: nothing to log
+        assert not set(CHANNEL_STATS) & set(scalars)
     images = events.Images("val/trajectory/02")
     assert [i.step for i in images] == [2]
     assert images[0].encoded_image_string.startswith(b"\x89PNG\r\n\x1a\n")
@@ -170,7 +178,7 @@ def _wandb_run(job: Path) -> Path:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("index", [0, 1])
+@pytest.mark.parametrize("index", range(len(JOBS)))
 def test_wandb_offline_run_holds_metrics_and_trajectory_image(sweep: Path, index: int) -> None:
     job = _job(sweep, index)
     run_dir = _wandb_run(job)
@@ -195,7 +203,8 @@ def test_wandb_offline_run_holds_metrics_and_trajectory_image(sweep: Path, index
     png = run_dir / "files" / image[0]["val/trajectory/02/path"]
     assert png.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
     assert png.stat().st_size == image[0]["val/trajectory/02/size"]
-    other = _wandb_run(_job(sweep, 1 - index))
+    assert (JOBS[index][1] == "spatial_temporal") == (set(CHANNEL_STATS) <= set(final))
+    other = _wandb_run(_job(sweep, (index + 1) % len(JOBS)))
     assert other.name.rsplit("-", 1)[1] != run_dir.name.rsplit("-", 1)[1]
 
 
@@ -257,3 +266,19 @@ def test_memory_statistics_by_hand() -> None:
     assert stats["attention_entropy"].tolist() == pytest.approx([0, 0, math.log(2)])
     assert stats["attention_entropy_ratio"].tolist() == pytest.approx([1.0])  # one step with 2
     assert set(memory_statistics(mask, stored, None)) == {"memory_slots", "memory_stored"}
+    assert not {"channel_weight_sd", "channel_weight_obs_sd"} & set(stats)
+
+
+def test_channel_weight_spread_by_hand() -> None:
+    # The window above with two channels: slot weights are read where a slot is valid only.
+    mask = torch.tensor([[[0, 0, 0, 1], [0, 0, 0, 1], [0, 0, 1, 1]]], dtype=torch.bool)
+    stored = torch.tensor([[True, False, True]])
+    channel = torch.full((1, 3, 4, 2), 1.0)
+    channel[0, 0, 3] = torch.tensor([0.5, 1.5])  # sd 0.5
+    channel[0, 2, 2] = torch.tensor([0.8, 1.2])  # sd 0.2
+    channel[0, 1, 0] = torch.tensor([0.0, 2.0])  # an invalid slot: ignored
+    obs = torch.tensor([[[1.0, 1.0], [0.9, 1.1], [0.25, 1.75]]])  # sd 0, 0.1, 0.75
+    stats = memory_statistics(mask, stored, None, channel, obs)
+    # Valid slots in step order: step 0 slot 3, step 1 slot 3, step 2 slots 2 and 3.
+    assert stats["channel_weight_sd"].tolist() == pytest.approx([0.5, 0.0, 0.2, 0.0])
+    assert stats["channel_weight_obs_sd"].tolist() == pytest.approx([0.0, 0.1, 0.75])
