@@ -18,7 +18,7 @@
 # These settings were chosen on generator seed 1's sets (data.seed=1: other scenes); the
 # benchmark reports on seed 0's held-out sequences (README, "Ablation benchmark", which also
 # has its measured times on 2 cores in float32: 45.5 min for the street set's 18 runs plus
-# 5.5 min for its pretraining).
+# 5.5 min for its pretraining, 55.9 min for the room set's plus 7.6 min for its pretraining).
 # Other seeds: add `seed=4,5,6` (a command-line sweep replaces the one below).
 defaults:
   - /bench: street
