@@ -1,5 +1,6 @@
-"""The speed paths equal the plain ones: the ConvLSTM's whole-sequence call and its split gate
-convolution, the tracker's ``sequence`` and a network whose tracker lacks it."""
+"""The speed paths equal the plain ones: the ConvLSTM's whole-sequence call, its split gate
+convolution and its kernels cut to the taps that meet data, the tracker's ``sequence`` and a
+network whose tracker lacks it."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from tests.models.compose import compose_model
-from vo.models.convlstm import ConvLSTMCell, LSTMState
+from vo.models.convlstm import ConvLSTMCell, LSTMState, live_taps
 from vo.models.network import BeyondTrackingNet, build_network
 from vo.models.tracker import ConvLSTMTracker
 
@@ -70,6 +71,62 @@ def test_the_split_gate_convolution_is_the_fused_one() -> None:
     fused = F.conv2d(torch.cat((x, h), 1), w, b, padding=1)
     split = F.conv2d(x, w[:, :3], b, padding=1) + F.conv2d(h, w[:, 3:], padding=1)
     torch.testing.assert_close(split, fused, rtol=0, atol=1e-12)
+
+
+def test_live_taps_of_a_one_row_map_are_the_middle_row() -> None:
+    weight = torch.randn(8, 5, 3, 3)
+    taps, padding = live_taps(weight, (1, 1), (1, 3))
+    assert torch.equal(taps, weight[:, :, 1:2]) and padding == (0, 1)
+    taps, padding = live_taps(weight, (1, 1), (1, 1))  # a single pixel: the centre tap
+    assert torch.equal(taps, weight[:, :, 1:2, 1:2]) and padding == (0, 0)
+    assert live_taps(weight, (1, 1), (2, 2)) == (weight, (1, 1))  # every tap meets data
+
+
+@pytest.mark.parametrize("size", [(1, 3), (1, 1), (2, 1), (1, 6), (2, 2), (3, 4)])
+@pytest.mark.parametrize("kernel", [3, 5])
+def test_live_taps_give_the_whole_kernels_outputs_and_gradients(
+    size: tuple[int, int], kernel: int
+) -> None:
+    torch.manual_seed(4)
+    x = torch.randn(2, 3, *size, dtype=torch.float64, requires_grad=True)
+    weight = torch.randn(4, 3, kernel, kernel, dtype=torch.float64, requires_grad=True)
+    grad = torch.randn(2, 4, *size, dtype=torch.float64)
+    padding = (kernel // 2, kernel // 2)
+    results = []
+    for cut in (False, True):
+        x.grad = weight.grad = None
+        taps, pad = live_taps(weight, padding, size) if cut else (weight, padding)
+        out = F.conv2d(x, taps, padding=pad)
+        (out * grad).sum().backward()
+        results.append((out, x.grad, weight.grad))
+    for ref, fast in zip(*results, strict=True):
+        torch.testing.assert_close(fast, ref, rtol=0, atol=1e-12)
+
+
+def test_convlstm_on_one_row_maps_follows_the_whole_kernel() -> None:
+    # The 1x3 maps of 64x192 frames, where the cell convolves with the kernel's middle row
+    # only; the reference runs the LSTM equations with the whole 3x3 kernel.
+    torch.manual_seed(5)
+    cell = ConvLSTMCell(3, 4).double()
+    x = torch.randn(2, 4, 3, 1, 3, dtype=torch.float64)
+    w, b = cell.gates.weight, cell.gates.bias
+    h, c = (
+        torch.zeros(2, 4, 1, 3, dtype=torch.float64),
+        torch.zeros(2, 4, 1, 3, dtype=torch.float64),
+    )
+    hidden = []
+    for k in range(4):
+        z = F.conv2d(torch.cat((x[:, k], h), 1), w, b, padding=1)
+        i, f, g, o = z.chunk(4, 1)
+        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+        h = torch.sigmoid(o) * torch.tanh(c)
+        hidden.append(h)
+    with torch.no_grad():
+        fast, (_, c_fast) = cell.sequence(x)
+        stepped, _ = _stepped(cell, x, None)
+    torch.testing.assert_close(fast, torch.stack(hidden, 1), rtol=0, atol=1e-12)
+    torch.testing.assert_close(stepped, torch.stack(hidden, 1), rtol=0, atol=1e-12)
+    torch.testing.assert_close(c_fast, c, rtol=0, atol=1e-12)
 
 
 def test_tracker_sequence_equals_stepping() -> None:
