@@ -79,7 +79,8 @@ def test_live_taps_of_a_one_row_map_are_the_middle_row() -> None:
     assert torch.equal(taps, weight[:, :, 1:2]) and padding == (0, 1)
     taps, padding = live_taps(weight, (1, 1), (1, 1))  # a single pixel: the centre tap
     assert torch.equal(taps, weight[:, :, 1:2, 1:2]) and padding == (0, 0)
-    assert live_taps(weight, (1, 1), (2, 2)) == (weight, (1, 1))  # every tap meets data
+    taps, padding = live_taps(weight, (1, 1), (2, 2))  # every tap meets data: no copy
+    assert taps is weight and padding == (1, 1)
 
 
 @pytest.mark.parametrize("size", [(1, 3), (1, 1), (2, 1), (1, 6), (2, 2), (3, 4)])
