@@ -10,8 +10,9 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from tests.models.compose import compose_model
-from vo.models.convlstm import ConvLSTMCell, LSTMState, live_taps
+from vo.models.convlstm import ConvLSTMCell, LSTMState
 from vo.models.network import BeyondTrackingNet, build_network
+from vo.models.same_conv import SameConv2d, live_taps
 from vo.models.tracker import ConvLSTMTracker
 
 
@@ -102,6 +103,24 @@ def test_live_taps_give_the_whole_kernels_outputs_and_gradients(
         results.append((out, x.grad, weight.grad))
     for ref, fast in zip(*results, strict=True):
         torch.testing.assert_close(fast, ref, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("size", [(1, 3), (3, 4)])
+def test_same_conv_is_the_plain_convolution(size: tuple[int, int]) -> None:
+    torch.manual_seed(6)
+    same = SameConv2d(3, 4, 3).double()
+    plain = nn.Conv2d(3, 4, 3, padding=1).double()
+    plain.load_state_dict(same.state_dict())
+    x = torch.randn(2, 3, *size, dtype=torch.float64, requires_grad=True)
+    grads = []
+    for conv in (plain, same):
+        x.grad = None
+        conv(x).square().sum().backward()
+        grads.append((conv(x), x.grad, conv.weight.grad, conv.bias.grad))
+    for ref, fast in zip(*grads, strict=True):
+        torch.testing.assert_close(fast, ref, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="expected an odd size"):
+        SameConv2d(3, 4, 2)
 
 
 def test_convlstm_on_one_row_maps_follows_the_whole_kernel() -> None:

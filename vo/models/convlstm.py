@@ -8,6 +8,7 @@ from torch import Tensor, nn
 
 from vo.errors import ConfigError
 from vo.models.init import init_conv
+from vo.models.same_conv import SameConv2d, live_taps
 
 LSTMState = tuple[Tensor, Tensor]
 """``(h, c)``: hidden state (also the cell's output) and cell memory, each ``(B, C, h, w)``."""
@@ -41,12 +42,7 @@ class ConvLSTMCell(nn.Module):
             )
         self.in_channels = in_channels
         self.hidden_channels = hidden_channels
-        self.gates = nn.Conv2d(
-            in_channels + hidden_channels,
-            4 * hidden_channels,
-            kernel_size,
-            padding=kernel_size // 2,
-        )
+        self.gates = SameConv2d(in_channels + hidden_channels, 4 * hidden_channels, kernel_size)
         init_conv(self.gates)
         with torch.no_grad():
             self.gates.bias[hidden_channels : 2 * hidden_channels].fill_(FORGET_BIAS)
@@ -72,9 +68,7 @@ class ConvLSTMCell(nn.Module):
                 f"ConvLSTM input must be (B, {self.in_channels}, h, w), got {tuple(x.shape)}"
             )
         h, c = self.initial_state(x) if state is None else state
-        weight, padding = live_taps(self.gates.weight, self.gates.padding, x.shape[-2:])
-        gates = F.conv2d(torch.cat((x, h), 1), weight, self.gates.bias, padding=padding)
-        return _update(gates, c)
+        return _update(self.gates(torch.cat((x, h), 1)), c)
 
     def sequence(self, x: Tensor, state: LSTMState | None = None) -> tuple[Tensor, LSTMState]:
         """``K`` steps over a sequence, the same as ``K`` calls of `forward` (up to rounding).
@@ -117,36 +111,6 @@ class ConvLSTMCell(nn.Module):
             h_prev, c = _update(gates, c)
             hidden.append(h_prev)
         return torch.stack(hidden, 1), (h_prev, c)  # type: ignore[return-value]
-
-
-def live_taps(
-    weight: Tensor, padding: tuple[int, ...], size: tuple[int, ...]
-) -> tuple[Tensor, tuple[int, int]]:
-    """The part of a stride-1 kernel that can meet data on a map of ``size``, and its padding.
-
-    Kernel row ``r`` of a convolution with padding ``p`` reads input rows ``r - p`` to
-    ``r - p + h - 1``; on a map of ``h <= p`` rows the rows ``r < p - h + 1`` and ``r > p + h - 1``
-    meet only the zero padding (likewise for columns). Dropping them, with the padding
-    lowered by the rows dropped in front, changes no output and no gradient (theirs is zero
-    either way). It matters on the tiny maps of small frames: the ablation benchmark's
-    64x192 frames give 1x3 maps, where two of a 3x3 kernel's three rows meet only padding;
-    cutting them took its full model's CPU training step from 115 to 87 ms (2 cores,
-    interleaved medians).
-
-    Args:
-        weight: ``(C_out, C_in, k_h, k_w)``.
-        padding: ``(p_h, p_w)``.
-        size: ``(h, w)`` of the input maps.
-
-    Returns:
-        ``weight`` itself or a slice of it, and the padding to use with it.
-    """
-    (k_h, k_w), (p_h, p_w), (h, w) = weight.shape[-2:], padding, size
-    rows = slice(max(0, p_h - h + 1), min(k_h, p_h + h))
-    cols = slice(max(0, p_w - w + 1), min(k_w, p_w + w))
-    if (rows.start, rows.stop, cols.start, cols.stop) == (0, k_h, 0, k_w):
-        return weight, (p_h, p_w)
-    return weight[:, :, rows, cols], (p_h - rows.start, p_w - cols.start)
 
 
 def _update(gates: Tensor, c: Tensor | None) -> LSTMState:

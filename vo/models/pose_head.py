@@ -7,6 +7,7 @@ from torch import Tensor, nn
 from vo.errors import ConfigError
 from vo.geometry import full_precision
 from vo.models.init import LEAKY_SLOPE, init_conv
+from vo.models.same_conv import SameConv2d
 
 OUTPUT_STD = 0.01
 """Std of the output layer's initial weights: the first predictions are small motions, so
@@ -56,7 +57,7 @@ class PoseHead(nn.Module):
             raise ConfigError(
                 f"pose head hidden_channels={hidden_channels!r}: expected a positive integer"
             )
-        self.conv = nn.Conv2d(in_channels, hidden_channels, 3, padding=1)
+        self.conv = SameConv2d(in_channels, hidden_channels, 3)
         self.act = nn.LeakyReLU(LEAKY_SLOPE)
         self.fc = nn.Linear(hidden_channels, 6)
         init_conv(self.conv)

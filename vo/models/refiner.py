@@ -9,6 +9,7 @@ from vo.errors import ConfigError
 from vo.models.convlstm import ConvLSTMCell, LSTMState
 from vo.models.init import LEAKY_SLOPE, init_conv
 from vo.models.pose_head import PoseHead
+from vo.models.same_conv import SameConv2d
 
 
 class Refiner(nn.Module):
@@ -51,9 +52,9 @@ class Refiner(nn.Module):
             self.project = nn.Conv2d(observation_channels, memory_channels, 1)
             init_conv(self.project)
         self.fuse = nn.Sequential(
-            nn.Conv2d(2 * memory_channels, fused, 3, padding=1),
+            SameConv2d(2 * memory_channels, fused, 3),
             nn.LeakyReLU(LEAKY_SLOPE),
-            nn.Conv2d(fused, fused, 3, padding=1),
+            SameConv2d(fused, fused, 3),
             nn.LeakyReLU(LEAKY_SLOPE),
         )
         self.fuse.apply(init_conv)
