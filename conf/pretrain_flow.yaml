@@ -66,7 +66,7 @@ step_size: 800
 # L2 weight decay (FlowNetPytorch's 4e-4). Unlike the pose training's (conf/train.yaml), it
 # showed no harm here: streets alone, one run each, held-out EPE 2.46 px at 4e-4, 2.54 at 0.
 weight_decay: 4.0e-4
-# bf16-auto: bf16 autocast on a CPU with AMX-bf16/AVX512-BF16 or on CUDA, else float32;
+# bf16-auto: bf16 autocast on a CPU with AMX-bf16 or on CUDA, else float32;
 # bf16-mixed: bf16 autocast; 32-true: float32.
 precision: bf16-auto
 # auto (CUDA when available), cpu, cuda or cuda:N.

@@ -43,7 +43,14 @@ PRECISION_AUTO = "bf16-auto"
 """``trainer.precision`` value resolved by `select_precision`: bf16 where the hardware has it."""
 
 CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
-"""Linux ``/proc/cpuinfo`` flags of the CPU instructions that make bf16 autocast fast."""
+"""Linux ``/proc/cpuinfo`` flags of the CPU's bf16 instructions (`cpu_bf16_flags` reports them)."""
+
+CPU_BF16_FAST = "amx_bf16"
+"""The flag `select_precision` needs for bf16 on the CPU. AVX512-BF16 alone does not make
+bf16 autocast faster: on a 2-core AMD EPYC with avx512_bf16 and no AMX, bf16-mixed training
+steps took 0.95-1.19x float32's (interleaved, ``tools/bench.py --only precision``: default
+full 0.95, tracking 1.18; the ablation benchmark's 64x192 full 1.19), while an AMX CPU ran
+them 1.66x faster."""
 
 CPUINFO = Path("/proc/cpuinfo")
 """Where `cpu_bf16_flags` reads the CPU flags (Linux)."""
@@ -164,17 +171,23 @@ def select_precision(trainer: Mapping[str, Any]) -> tuple[str, str]:
 
     Returns:
         ``("bf16-mixed", why)`` when training on an accelerator (Lightning's own bf16
-        autocast; nothing is checked here) or on a CPU with AMX-bf16 or AVX512-BF16;
-        ``("32-true", why)`` on any other CPU, where bf16 would be emulated and slower, or
-        where the CPU flags cannot be read (no ``/proc/cpuinfo``: not Linux).
+        autocast; nothing is checked here) or on a CPU with AMX-bf16 (`CPU_BF16_FAST`);
+        ``("32-true", why)`` on any other CPU, where bf16 is emulated or (AVX512-BF16
+        without AMX) no faster, or where the CPU flags cannot be read (no
+        ``/proc/cpuinfo``: not Linux).
     """
     if not training_on_cpu(trainer):
         return "bf16-mixed", f"training on accelerator={trainer.get('accelerator', 'auto')!r}"
     flags = cpu_bf16_flags()
     if flags is None:
         return "32-true", f"cannot read the CPU flags from {CPUINFO}, so float32 is kept"
-    if flags:
+    if CPU_BF16_FAST in flags:
         return "bf16-mixed", f"the CPU has {' and '.join(flags)}"
+    if flags:
+        return "32-true", (
+            f"the CPU has {' and '.join(flags)} but not {CPU_BF16_FAST}: bf16 autocast is no "
+            "faster there than float32 (vo.config.CPU_BF16_FAST), so float32 is kept"
+        )
     return "32-true", (
         f"the CPU has neither {' nor '.join(CPU_BF16_FLAGS)} (bf16 would be emulated and slower)"
     )

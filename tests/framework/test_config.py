@@ -335,7 +335,7 @@ def cpuinfo(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     ("text", "precision", "why"),
     [
         (CPUINFO_AMX, "bf16-mixed", "the CPU has amx_bf16 and avx512_bf16"),
-        ("flags : fpu avx512_bf16\n", "bf16-mixed", "the CPU has avx512_bf16"),
+        ("flags : fpu avx512_bf16\n", "32-true", "the CPU has avx512_bf16 but not amx_bf16"),
         (CPUINFO_AVX2, "32-true", "the CPU has neither amx_bf16 nor avx512_bf16"),
         (None, "32-true", "cannot read the CPU flags"),
     ],
