@@ -17,8 +17,9 @@
 #   python tools/collect_results.py <the multirun folder> --mean-over seed
 # These settings were chosen on generator seed 1's sets (data.seed=1: other scenes); the
 # benchmark reports on seed 0's held-out sequences (README, "Ablation benchmark", which also
-# has its measured times on 2 cores in float32: 45.5 min for the street set's 18 runs plus
-# 5.5 min for its pretraining, 55.9 min for the room set's plus 7.6 min for its pretraining).
+# has its measured times on a 2-core CPU in float32: 27.0 min for the street set's 18 runs
+# plus 4.2 min for its pretraining, 26.2 min for the room set's plus 3.7 min for its
+# pretraining; 61 min in all).
 # Other seeds: add `seed=4,5,6` (a command-line sweep replaces the one below).
 defaults:
   - /bench: street
