@@ -47,7 +47,7 @@ PRECISIONS = (PRECISION_AUTO, "bf16-mixed", "32-true")
 
 def use_bf16(precision: str, device: torch.device) -> bool:
     """Whether to train under bf16 autocast: ``bf16-auto`` decides as the pose training's
-    `vo.config.select_precision` does (bf16 on CUDA and on a CPU with native bf16)."""
+    `vo.config.select_precision` does (bf16 on CUDA and on a CPU with AMX-bf16)."""
     if precision not in PRECISIONS:
         raise ConfigError(f"precision={precision!r}; expected one of {list(PRECISIONS)}")
     if precision == PRECISION_AUTO:
