@@ -15,7 +15,10 @@ faster than evo.
 kitti|ate|rpe`` on the full KITTI 00 files as whole processes (interpreter start, imports,
 reading both files, the metric, the JSON), interleaved round by round with ``python -c
 "import numpy"``, the least any numpy command costs. Target: each command at most
-`CLI_TARGET` times that baseline (medians of wall time; CPU time beside it).
+`CLI_TARGET` times that baseline (medians of wall time; CPU time beside it). Every process
+reads its modules' bytecode from a cache, as a user's Python does from its second run on:
+with ``PYTHONDONTWRITEBYTECODE`` set (as on some machines) only numpy's installed bytecode
+would be read, and an editable install's ``vo`` would be compiled from source every run.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -226,9 +230,10 @@ def bench_metrics_cli(options: RunOptions) -> list[dict[str, object]]:
 
     Each round runs the baseline and the three commands once, in an order rotated from
     round to round (a slow spell of the machine then does not always hit the same one),
-    after one untimed round (bytecode caches, the files in the page cache). The processes
-    run in this repository's root and import its ``vo`` (``-m`` puts the working folder
-    first on the path).
+    after one untimed round (the files in the page cache, and the bytecode cache: a
+    temporary ``PYTHONPYCACHEPREFIX``, written whatever ``PYTHONDONTWRITEBYTECODE`` says,
+    for every process alike). The processes run in this repository's root and import its
+    ``vo`` (``-m`` puts the working folder first on the path).
 
     Args:
         options: ``quick`` runs 3 timed rounds instead of 15 (always the full files: the
@@ -247,6 +252,7 @@ def bench_metrics_cli(options: RunOptions) -> list[dict[str, object]]:
     gt_path, est_path = files
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     python = sys.executable
     argvs = {"baseline": [python, *CLI_BASELINE]} | {
         name: [python, "-m", "vo.metrics", name, "--gt", str(gt_path), "--est", str(est_path)]
@@ -256,13 +262,15 @@ def bench_metrics_cli(options: RunOptions) -> list[dict[str, object]]:
     rounds = 3 if options.quick else 15
     wall: dict[str, list[float]] = {n: [] for n in names}
     cpu: dict[str, list[float]] = {n: [] for n in names}
-    for r in range(rounds + 1):
-        order = names[r % len(names) :] + names[: r % len(names)]
-        for name in order:
-            w, c = run_process(argvs[name], env, ROOT)
-            if r > 0:  # round 0 is the warm-up
-                wall[name].append(w)
-                cpu[name].append(c)
+    with tempfile.TemporaryDirectory(prefix="vo-bench-pycache-") as pycache:
+        env["PYTHONPYCACHEPREFIX"] = pycache
+        for r in range(rounds + 1):
+            order = names[r % len(names) :] + names[: r % len(names)]
+            for name in order:
+                w, c = run_process(argvs[name], env, ROOT)
+                if r > 0:  # round 0 is the warm-up
+                    wall[name].append(w)
+                    cpu[name].append(c)
     timings = {n: (Timing.of(wall[n], warmup=1), Timing.of(cpu[n], warmup=1)) for n in names}
     base_wall, base_cpu = timings["baseline"]
     records: list[dict[str, object]] = []
@@ -277,6 +285,7 @@ def bench_metrics_cli(options: RunOptions) -> list[dict[str, object]]:
                     "baseline": "python "
                     + " ".join(repr(a) if " " in a else a for a in CLI_BASELINE),
                     "rounds": rounds,
+                    "bytecode": "cached (a temporary PYTHONPYCACHEPREFIX, after the warm-up)",
                     "options": options.record(),
                 },
                 "env": environment(torch.device("cpu")),

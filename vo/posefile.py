@@ -22,6 +22,7 @@ import numpy as np
 
 from vo.errors import DataError
 from vo.files import atomic_write_text
+from vo.metrics.rotation import determinant, matrix_to_quat
 from vo.registry import POSE_FORMATS
 from vo.trajectory import Trajectory
 
@@ -68,7 +69,7 @@ def check_rotations(path: Path, rotations: np.ndarray) -> None:
     data rows) that is not orthonormal with determinant +1 (one vectorised test: a Python
     loop over a long file's rows costs more than reading it)."""
     ortho = np.abs(np.swapaxes(rotations, 1, 2) @ rotations - np.eye(3)).max(axis=(1, 2))
-    det = np.linalg.det(rotations)
+    det = determinant(rotations)
     bad = np.flatnonzero((ortho > ORTHONORMAL_TOL) | (np.abs(det - 1.0) > ORTHONORMAL_TOL))
     if bad.size:
         k = int(bad[0])
@@ -197,8 +198,6 @@ def write_tum_trajectory(
 ) -> None:
     """Write ``(N,)`` stamps and ``(N, 4, 4)`` poses as a TUM file, atomically."""
     poses = np.asarray(poses, dtype=np.float64)
-    from vo.metrics.rotation import matrix_to_quat
-
     quats = matrix_to_quat(poses[:, :3, :3])
     text = "".join(
         f"{t:.6f} " + " ".join(f"{v:.9f}" for v in (*p[:3, 3], *q)) + "\n"

@@ -16,8 +16,7 @@ from __future__ import annotations
 import importlib
 import inspect
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NamedTuple, TypeVar
 
 from vo.errors import ConfigError
 
@@ -50,8 +49,7 @@ def check_keys(
         )
 
 
-@dataclass(frozen=True)
-class Plugin:
+class Plugin(NamedTuple):
     """One registered plugin: its short name, description and factory (a class, whose
     ``__init__`` takes the config's arguments, or a function)."""
 

@@ -17,22 +17,29 @@ ground-truth poses (`vo.data.tum`) and an estimate with the ground truth
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
 
 import numpy as np
 
 
-@dataclass(frozen=True)
 class Trajectory:
     """Poses with optional timestamps.
+
+    A plain class, not a dataclass, for the metrics command's start-up (`vo.metrics`).
 
     Attributes:
         poses: ``(N, 4, 4)`` float64 camera-to-world matrices.
         stamps: ``(N,)`` float64 seconds, or ``None`` for KITTI files.
     """
 
-    poses: np.ndarray
-    stamps: np.ndarray | None = None
+    __slots__ = ("poses", "stamps")
+
+    def __init__(self, poses: np.ndarray, stamps: np.ndarray | None = None) -> None:
+        self.poses = poses
+        self.stamps = stamps
+
+    def __repr__(self) -> str:
+        stamps = None if self.stamps is None else f"<{self.stamps.shape} array>"
+        return f"Trajectory(poses=<{self.poses.shape} array>, stamps={stamps})"
 
     def __len__(self) -> int:
         return int(self.poses.shape[0])

@@ -1,4 +1,5 @@
-"""The numpy rotation conversions give scipy's ``Rotation`` results bit for bit."""
+"""The numpy rotation conversions give scipy's ``Rotation`` results: bit for bit on rotations
+and on matrices far from one, to 1e-14 on matrices projected by Newton's iteration."""
 
 from __future__ import annotations
 
@@ -7,8 +8,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from vo.metrics.rotation import (
+    NEWTON_ATOL,
     matrix_to_quat,
     matrix_to_rotvec,
+    nearest_rotation,
     quat_to_matrix,
     rotation_angle,
     rotvec_to_matrix,
@@ -35,10 +38,21 @@ def matrix_cases() -> dict[str, np.ndarray]:
             [np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]
         ),
         "identity": np.tile(np.eye(3), (2, 1, 1)),
-        # Not orthogonal: scipy projects them onto the rotations (SVD) first, as do we.
-        "perturbed": uniform[:1000] + rng.normal(scale=1e-6, size=(1000, 3, 3)),
+        # Far from orthogonal: scipy and we project them onto the rotations by SVD first.
+        "far": uniform[:1000] + rng.normal(scale=0.1, size=(1000, 3, 3)),
+    }
+
+
+def near_cases() -> dict[str, np.ndarray]:
+    """Not orthogonal, but within `NEWTON_ATOL`: projected by Newton's iteration, not SVD."""
+    rng = np.random.default_rng(0)
+    uniform = Rotation.random(1000, random_state=1).as_matrix()
+    return {
+        "perturbed": uniform + rng.normal(scale=1e-6, size=(1000, 3, 3)),
         # Orthogonal to scipy's 1e-12 test or just outside it.
-        "barely_perturbed": uniform[:1000] + rng.normal(scale=1e-13, size=(1000, 3, 3)),
+        "barely_perturbed": uniform + rng.normal(scale=1e-13, size=(1000, 3, 3)),
+        "float32": uniform.astype(np.float32).astype(np.float64),
+        "at_the_bound": uniform + rng.normal(scale=1.5e-4, size=(1000, 3, 3)),
     }
 
 
@@ -51,6 +65,42 @@ def test_matrix_conversions_equal_scipy(name: str) -> None:
     np.testing.assert_array_equal(
         rotation_angle(matrices), np.linalg.norm(rotation.as_rotvec(), axis=1)
     )
+
+
+@pytest.mark.parametrize("name", list(near_cases()))
+def test_near_rotations_match_scipy_to_1e_14(name: str) -> None:
+    matrices = near_cases()[name]
+    rotation = Rotation.from_matrix(matrices)
+    np.testing.assert_allclose(matrix_to_quat(matrices), rotation.as_quat(), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(matrix_to_rotvec(matrices), rotation.as_rotvec(), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        rotation_angle(matrices),
+        np.linalg.norm(rotation.as_rotvec(), axis=1),
+        rtol=0,
+        atol=1e-14,
+    )
+
+
+def test_nearest_rotation_is_the_svd_polar_factor() -> None:
+    rng = np.random.default_rng(3)
+    rotations = Rotation.random(500, random_state=2).as_matrix()
+    # Up to the Newton bound in max|M M^T - I|, and beyond it (the SVD branch).
+    matrices = rotations + rng.normal(
+        scale=np.logspace(-9, -1, 500)[:, None, None], size=(500, 3, 3)
+    )
+    gap = np.abs(matrices @ np.swapaxes(matrices, 1, 2) - np.eye(3)).max(axis=(1, 2))
+    assert (gap <= NEWTON_ATOL).any() and (gap > NEWTON_ATOL).any()
+    u, _, vt = np.linalg.svd(matrices)
+    projected = nearest_rotation(matrices)
+    np.testing.assert_allclose(projected, u @ vt, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(projected[gap > NEWTON_ATOL], (u @ vt)[gap > NEWTON_ATOL])
+
+    def off_orthogonal(m: np.ndarray) -> np.ndarray:
+        return np.abs(m @ np.swapaxes(m, 1, 2) - np.eye(3)).max(axis=(1, 2))
+
+    # Newton's rotations are at least as orthogonal as the SVD's.
+    near = gap <= NEWTON_ATOL
+    assert off_orthogonal(projected[near]).max() <= off_orthogonal((u @ vt)[near]).max()
 
 
 def test_single_matrix_keeps_its_shape() -> None:

@@ -9,7 +9,7 @@ applied alone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -19,8 +19,7 @@ ALIGNMENTS: tuple[str, ...] = ("none", "se3", "sim3", "scale")
 """Alignment modes: identity, rotation + translation, + scale, scale only."""
 
 
-@dataclass(frozen=True)
-class Alignment:
+class Alignment(NamedTuple):
     """A similarity transform ``x -> scale * rotation @ x + translation``.
 
     Attributes:

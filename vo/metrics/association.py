@@ -11,8 +11,6 @@ RGBD-SLAM pair (786 instead of 785). Pass ``max_difference=0.01`` to reproduce e
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from vo.trajectory import Trajectory, associate
@@ -21,9 +19,10 @@ TUM_MAX_DIFFERENCE_S = 0.02
 """TUM's ``associate.py`` default: largest accepted time difference (strict) in seconds."""
 
 
-@dataclass(frozen=True)
 class MatchedPoses:
     """Poses of the frames both trajectories have.
+
+    A plain class, not a dataclass, for the metrics command's start-up (`vo.metrics`).
 
     Attributes:
         gt: ``(K, 4, 4)`` ground-truth poses.
@@ -32,10 +31,18 @@ class MatchedPoses:
         stamps: ``(K,)`` ground-truth timestamps (seconds), or ``None`` for KITTI files.
     """
 
-    gt: np.ndarray
-    est: np.ndarray
-    pairs: np.ndarray
-    stamps: np.ndarray | None
+    __slots__ = ("est", "gt", "pairs", "stamps")
+
+    def __init__(
+        self, gt: np.ndarray, est: np.ndarray, pairs: np.ndarray, stamps: np.ndarray | None
+    ) -> None:
+        self.gt = gt
+        self.est = est
+        self.pairs = pairs
+        self.stamps = stamps
+
+    def __repr__(self) -> str:
+        return f"MatchedPoses({len(self)} pairs, stamps={self.stamps is not None})"
 
     def __len__(self) -> int:
         return int(self.pairs.shape[0])

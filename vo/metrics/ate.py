@@ -7,7 +7,7 @@ the aligned estimated position and the ground-truth position, in metres.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -16,8 +16,7 @@ from vo.metrics.stats import ErrorStats, error_stats
 from vo.metrics.validation import as_poses, as_positions, check_same_length
 
 
-@dataclass(frozen=True)
-class AteResult:
+class AteResult(NamedTuple):
     """ATE of one trajectory.
 
     Attributes:

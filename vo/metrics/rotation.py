@@ -1,4 +1,4 @@
-"""numpy rotation conversions that give scipy's ``Rotation`` results bit for bit.
+"""numpy rotation conversions that give scipy's ``Rotation`` results (bit for bit on rotations).
 
 The metrics and pose files need these conversions of ``scipy.spatial.transform.Rotation``:
 matrix to quaternion (`matrix_to_quat`) and to rotation vector (`matrix_to_rotvec`, and its
@@ -8,8 +8,10 @@ norm `rotation_angle`, evo's ``so3_log_angle``), rotation vector and quaternion 
 KITTI 00, so the command line (``python -m vo.metrics``) uses these transcriptions of scipy's
 array-API backend (``scipy/spatial/transform/_rotation_xp.py``, scipy 1.17) instead: the
 same operations in the same order, hence the same bits (``tests/metrics/test_rotation.py``
-checks them against ``Rotation`` on random, near-identity, half-turn and non-orthogonal
-matrices).
+checks them against ``Rotation`` on random, near-identity and half-turn matrices). One step
+differs: a matrix that is not orthogonal is projected onto the rotations
+(`nearest_rotation`) by Newton's iteration where it is close to one, not by scipy's SVD,
+which gives the same rotation to within 1e-14 (the tests' bound) 7 times faster.
 
 Quaternions are scalar-last ``(x, y, z, w)``, as scipy's.
 """
@@ -27,6 +29,71 @@ _ATAN2 = np.frompyfunc(math.atan2, 2, 1)
 
 ORTHOGONAL_ATOL = 1e-12
 """scipy orthogonalises (SVD, ``U V^T``) a matrix whose ``R R^T`` is not this close to I."""
+
+NEWTON_ATOL = 1e-3
+"""`nearest_rotation` uses Newton's iteration where ``max|M M^T - I|`` is at most this."""
+
+NEWTON_STEPS = 3
+"""Newton steps: each squares the distance to orthogonality, so 1e-3 ends below 1e-16."""
+
+
+def determinant(matrix: np.ndarray) -> np.ndarray:
+    """``(...)`` determinants of ``(..., 3, 3)`` matrices by cofactor expansion.
+
+    Twenty times faster than ``np.linalg.det`` (one LU factorisation per matrix) on a few
+    thousand poses, a millisecond of the metrics command's start-up budget (issue: speed);
+    the two differ in the last bits only.
+    """
+    m = np.asarray(matrix)
+    return (
+        m[..., 0, 0] * (m[..., 1, 1] * m[..., 2, 2] - m[..., 1, 2] * m[..., 2, 1])
+        - m[..., 0, 1] * (m[..., 1, 0] * m[..., 2, 2] - m[..., 1, 2] * m[..., 2, 0])
+        + m[..., 0, 2] * (m[..., 1, 0] * m[..., 2, 1] - m[..., 1, 1] * m[..., 2, 0])
+    )
+
+
+def _inverse_transpose(x: np.ndarray) -> np.ndarray:
+    # X^-T = cofactor(X) / det(X), written out: np.cross and np.linalg.inv are 2-4x slower
+    # on (K, 3, 3) stacks.
+    (x00, x01, x02), (x10, x11, x12), (x20, x21, x22) = np.moveaxis(x, (-2, -1), (0, 1))
+    cofactor = [
+        x11 * x22 - x12 * x21,
+        x12 * x20 - x10 * x22,
+        x10 * x21 - x11 * x20,
+        x02 * x21 - x01 * x22,
+        x00 * x22 - x02 * x20,
+        x01 * x20 - x00 * x21,
+        x01 * x12 - x02 * x11,
+        x02 * x10 - x00 * x12,
+        x00 * x11 - x01 * x10,
+    ]
+    det = x00 * cofactor[0] + x01 * cofactor[1] + x02 * cofactor[2]
+    return (np.stack(cofactor, axis=-1) / det[..., None]).reshape(x.shape)
+
+
+def nearest_rotation(matrix: np.ndarray) -> np.ndarray:
+    """``(K, 3, 3)`` nearest rotations (the orthogonal polar factors, scipy's ``U V^T``) of
+    ``(K, 3, 3)`` matrices with positive determinant.
+
+    Matrices within `NEWTON_ATOL` of orthogonal (pose files, float32 network outputs and
+    products of them) take `NEWTON_STEPS` of Newton's iteration ``X <- (X + X^-T) / 2``,
+    which converges quadratically to the polar factor; the rest are projected by SVD as
+    scipy does. Newton's result agrees with the SVD's to 1e-14, and on the 4540 RPE errors of
+    KITTI 00 takes 0.9 ms against the SVD's 6.8 ms, which was a fifth of what the RPE command
+    spent beyond importing numpy (issue: speed).
+    """
+    matrix = np.asarray(matrix, dtype=np.float64)
+    gramians = matrix @ np.swapaxes(matrix, -1, -2)
+    near = np.abs(gramians - np.eye(3)).max(axis=(-2, -1)) <= NEWTON_ATOL
+    out = np.empty_like(matrix)
+    x = matrix[near]
+    for _ in range(NEWTON_STEPS):
+        x = 0.5 * (x + _inverse_transpose(x))
+    out[near] = x
+    if not np.all(near):
+        u, _, vt = np.linalg.svd(matrix[~near], full_matrices=False)
+        out[~near] = u @ vt
+    return out
 
 
 def _normalise(quat: np.ndarray) -> np.ndarray:
@@ -66,7 +133,8 @@ def matrix_to_quat(matrix: np.ndarray) -> np.ndarray:
     matrix = np.asarray(matrix, dtype=np.float64)
     if matrix.shape[-2:] != (3, 3):
         raise ValueError(f"expected (..., 3, 3) rotation matrices, got shape {matrix.shape}")
-    bad = np.linalg.det(matrix) <= 0
+    # scipy tests np.linalg.det's sign; only a (near-)singular matrix could tell them apart.
+    bad = determinant(matrix) <= 0
     if np.any(bad):
         index = int(np.flatnonzero(np.atleast_1d(bad))[0])
         raise ValueError(
@@ -78,8 +146,7 @@ def matrix_to_quat(matrix: np.ndarray) -> np.ndarray:
     )
     if not np.all(orthogonal):
         matrix = matrix.copy()
-        u, _, vt = np.linalg.svd(matrix[~orthogonal], full_matrices=False)
-        matrix[~orthogonal] = u @ vt
+        matrix[~orthogonal] = nearest_rotation(matrix[~orthogonal])
     m = matrix
     trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
     choice = np.argmax(

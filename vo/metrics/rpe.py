@@ -4,7 +4,7 @@ For a pair of frames ``(i, j)`` the error pose is ``E = inv(inv(G_i) G_j) (inv(P
 with the SE(3) inverse ``[R^T, -R^T t]`` (evo's ``relative_se3``); the translation error is
 ``|t(E)|`` in metres and the rotation error the angle of ``R(E)`` in degrees (scipy's
 ``Rotation.from_matrix(...).as_rotvec()`` norm, as evo's ``so3_log_angle``; computed by
-`vo.metrics.rotation.rotation_angle`, the same bits without importing scipy).
+`vo.metrics.rotation.rotation_angle`, to within 1e-14 rad without importing scipy).
 
 Pairs are evo's "consecutive pairs" (its default): for a delta in frames, ``(0, d), (d,
 2d), ...``; for a delta in metres, the path is walked from frame 0, the step lengths summed
@@ -15,7 +15,7 @@ estimate's (after alignment); ``pairs_from="reference"`` is evo's ``--pairs_from
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,8 +34,7 @@ _PATH_WINDOW = 64
 """Steps summed at once when looking for the next pair; doubled until the delta is reached."""
 
 
-@dataclass(frozen=True)
-class RpeResult:
+class RpeResult(NamedTuple):
     """RPE of one trajectory.
 
     Attributes:

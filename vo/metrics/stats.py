@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class ErrorStats:
+class ErrorStats(NamedTuple):
     """Statistics of non-negative errors (in the errors' unit).
 
     ``rmse = sqrt(mean(e^2))``; ``std`` is the population standard deviation (``ddof=0``),
@@ -26,7 +25,7 @@ class ErrorStats:
 
     def as_dict(self, prefix: str = "") -> dict[str, float | int]:
         """The fields as a plain dict, names prefixed with ``prefix`` (e.g. ``"trans_"``)."""
-        return {f"{prefix}{key}": value for key, value in asdict(self).items()}
+        return {f"{prefix}{key}": value for key, value in self._asdict().items()}
 
 
 def error_stats(errors: np.ndarray) -> ErrorStats:
