@@ -42,6 +42,14 @@ def test_cli_writes_the_numbers_warns_and_plots(multirun: Path) -> None:
     assert float(pooled[name]) == 12.0 and int(pooled[f"{name} n"]) == 3
     assert float(pooled[f"{name} ci95 low"]) == pytest.approx(12 - T2, abs=1e-5)
     assert float(pooled[f"{name} ci95 high"]) == pytest.approx(12 + T2, abs=1e-5)
+    # Relative, per seed 20/10, 25/12 and 27/14 less 1, in percent.
+    relative = [100.0, 100 * 13 / 12, 100 * 13 / 14]
+    assert float(pooled[f"{name} %"]) == pytest.approx(sum(relative) / 3)
+    assert (
+        float(pooled[f"{name} % ci95 low"])
+        < sum(relative) / 3
+        < float(pooled[f"{name} % ci95 high"])
+    )
     assert float(table[("t_rel", "06")][name]) == 12.0
     assert (multirun / "ci95.png").is_file() and (multirun / "error_by_run.png").is_file()
     assert "95% CI" in (multirun / "results.md").read_text()

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from tests.framework.test_experiments import _write_run
-from tests.test_seedstats import columns, results, write_multirun
+from tests.test_seedstats import T_REL, columns, results, write_multirun
 from vo.collect import find_runs, label_runs, merge_runs
 from vo.report import (
     FAILED,
@@ -250,25 +250,41 @@ def test_markdown_says_which_differences_are_significant(multirun: Path) -> None
     assert len(ci) == 3 * 3  # three columns x three metrics
     assert (
         "95% CI t_rel (%): variant=tracking is worse than variant=full by +12.000 t_rel points, "
-        "95% CI [7.697, 16.303] over 3 paired seeds: significant."
+        "95% CI [7.697, 16.303] over 3 paired seeds: significant." + relative_text("tracking")
     ) in lines
     assert (
         "95% CI t_rel (%): variant=temp minus variant=full is +0.333 t_rel points, 95% CI "
         "[-2.535, 3.202] over 3 paired seeds: not significant (the interval includes 0)."
+        + relative_text("temp")
     ) in lines
     assert (
         "95% CI t_rel (%): variant=spat is better than variant=full by -2.167 t_rel points, "
-        "95% CI [-2.884, -1.450] over 3 paired seeds: significant."
+        "95% CI [-2.884, -1.450] over 3 paired seeds: significant." + relative_text("spat")
     ) in lines
+    # r_rel is t_rel / 10 on every run, so its relative differences are t_rel's.
     assert (
         "95% CI r_rel (deg/100 m): variant=tracking is worse than variant=full by +1.200 "
         "deg/100 m, 95% CI [0.770, 1.630] over 3 paired seeds: significant."
+        + relative_text("tracking")
     ) in lines
     # Means with their intervals: full 12 ± 4.968; spat over its four runs.
     assert "| variant=full | 3 | 12.000 [7.032, 16.968] | 1.200 [0.703, 1.697] |" in text
     spat = statistics_of([8.0, 9.5, 12.0, 30.0])
     assert f"| variant=spat | 4 | 14.875 [{spat[0]:.3f}, {spat[1]:.3f}]" in text
     assert "Note: variant=spat: seed=4 has no run of variant=full" in text
+
+
+def relative_text(variant: str) -> str:
+    """The sentence's relative part for ``variant`` against full, from `T_REL` by hand: per
+    seed 100 (t_rel / full's - 1), e.g. tracking 100, 108.33, 92.86 %, and t_{0.975, 2}."""
+    full = T_REL["full"]
+    values = [100 * (T_REL[variant][s] / full[s] - 1) for s in full]
+    mean = sum(values) / 3
+    half = 4.302653 * statistics.stdev(values) / math.sqrt(3)
+    return (
+        f" Relative to variant=full on the same seed: {mean:+.1f} % "
+        f"[{mean - half:+.1f}, {mean + half:+.1f}]."
+    )
 
 
 def statistics_of(values: list[float]) -> tuple[float, float]:
@@ -310,9 +326,14 @@ def test_translational_rpe_is_tabulated_when_present(tmp_path: Path) -> None:
     line = difference_sentence(stats.comparisons[1], "rpe_trans", "RPE trans (m/s)")
     # Differences 0.10 and 0.13: mean 0.115, sd 0.03 / sqrt(2), t_{0.975,1} = 12.706205.
     half = 12.706205 * 0.03 / math.sqrt(2) / math.sqrt(2)
+    # Relative: 100 and 108.33 %, mean 104.17, sd 8.33 / sqrt(2). Consistent ratios make the
+    # relative interval exclude 0 where the absolute one does not.
+    rel_half = 12.706205 * (25 / 12 - 2) * 100 / math.sqrt(2) / math.sqrt(2)
+    rel = 100 * (1 + 13 / 12) / 2
     assert line == (
         f"95% CI RPE trans (m/s): variant=tracking minus variant=full is +0.115 m/s, 95% CI "
         f"[{0.115 - half:.3f}, {0.115 + half:.3f}] over 2 paired seeds: not significant "
-        "(the interval includes 0)."
+        f"(the interval includes 0). Relative to variant=full on the same seed: {rel:+.1f} % "
+        f"[{rel - rel_half:+.1f}, {rel + rel_half:+.1f}]."
     )
     assert line in text.splitlines()

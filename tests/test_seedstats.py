@@ -125,6 +125,33 @@ def test_paired_differences_by_hand(multirun: Path) -> None:
     ]
 
 
+def test_relative_differences_by_hand(multirun: Path) -> None:
+    _, stats = columns(multirun)
+    # temp against full, per seed: 11/10, 11/12 and 15/14, less 1: +10, -8.333, +7.143 %.
+    relative = stats.comparisons[2].relative("t_rel")
+    values = [10.0, -100 / 12, 100 / 14]
+    assert relative is not None and relative.n == 3
+    assert relative.mean == pytest.approx(sum(values) / 3, abs=1e-12)
+    half = T2 * math.sqrt(sum((v - sum(values) / 3) ** 2 for v in values) / 2) / math.sqrt(3)
+    assert relative.high - relative.mean == pytest.approx(half, abs=1e-5)
+    # ATE is 1 everywhere: no relative difference, with a zero-width interval.
+    ate = stats.comparisons[2].relative("ate")
+    assert (ate.mean, ate.sd) == (0.0, 0.0)
+
+
+def test_a_zero_reference_value_has_no_relative_difference(tmp_path: Path) -> None:
+    for job, (variant, seed, value) in enumerate(
+        [("full", 1, 0.0), ("full", 2, 10.0), ("temp", 1, 5.0), ("temp", 2, 12.0)]
+    ):
+        _write_run(tmp_path / str(job), [f"variant={variant}", f"seed={seed}"], results(value))
+    _, stats = columns(tmp_path)
+    comparison = stats.comparisons[1]
+    assert comparison.difference("t_rel").n == 2
+    relative = comparison.relative("t_rel")  # seed 1 is left out: 12 / 10 - 1 only
+    assert relative is not None and relative.n == 1
+    assert relative.mean == pytest.approx(20.0)
+
+
 def test_reference_is_selectable(multirun: Path) -> None:
     _, stats = columns(multirun, "variant=temp")
     assert stats.reference_name == "variant=temp"

@@ -35,10 +35,13 @@ over the seeds (`vo.seedstats`), on each run's pooled value (``all (pooled)``):
   the ``--mean-over`` keys; a seed without its partner is named on stderr and left out),
   with its mean and interval, and one line in words per metric starting with ``95% CI``
   that says whether the difference is significant (the interval excludes 0) and in which
-  direction (every metric is an error: positive is worse);
+  direction (every metric is an error: positive is worse), and the same difference
+  relative to the reference's value on that seed, in percent, with its interval (it
+  compares with effects reported on other data);
 - ``ci95.png``: both as bars with the intervals as error bars;
 - ``results.csv`` gets, per column and row, ``<label> n``, ``<label> ci95 low`` / ``high``
-  and ``<label> - <reference>`` (mean paired difference) with its ``n`` and interval.
+  and ``<label> - <reference>`` (mean paired difference) with its ``n`` and interval, and
+  ``<label> - <reference> %`` (mean relative difference) with its interval.
 
 The metrics are t_rel, r_rel and ATE, and the translational RPE (``rpe_trans``, m/s) where a
 run's ``results.json`` holds it (TUM-layout results, as the paper's Table 3).

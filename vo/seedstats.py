@@ -8,7 +8,9 @@ default the pooled one, `SUMMARY_ROW`):
   ``mean ± t_{0.975, n-1} sd / sqrt(n)`` (`t_interval`);
 - `Comparison.difference`: per seed, a column's value minus its reference column's on the
   same seed (`pair_by_seed`; the reference is `find_reference`'s, ``variant=full`` by
-  default), with the mean and interval of those differences;
+  default), with the mean and interval of those differences; `Comparison.relative` the
+  same of ``100 (value / reference's - 1)``, in percent, which compares with effects
+  reported on other data (the paper's ablation is in m/s on TUM);
 - `seed_stats` gathers them for every column (`SeedStats`), with the warnings about the
   seeds left out of the pairing.
 
@@ -179,21 +181,30 @@ class Comparison:
     reference: Run
     pairs: list[tuple[tuple[str, ...], Run, Run]]
 
-    def difference(self, metric: str, row: str = SUMMARY_ROW) -> Interval | None:
-        """The paired differences (run minus reference, seed by seed) of ``metric`` in
-        ``row`` of `table_rows`, their mean and interval; ``None`` without a finite pair."""
+    def _values(self, metric: str, row: str) -> list[tuple[float, float]]:
+        """``(run's, reference's)`` finite values of ``metric`` in ``row``, seed by seed."""
         if not self.pairs:
-            return None
+            return []
         mine = dict(table_rows([p[1] for p in self.pairs], metric))
         theirs = dict(table_rows([p[2] for p in self.pairs], metric))
         if row not in mine or row not in theirs:
-            return None
-        diffs = [
-            a - b
+            return []
+        return [
+            (a, b)
             for a, b in zip(mine[row], theirs[row], strict=True)
             if a is not None and b is not None and math.isfinite(a) and math.isfinite(b)
         ]
-        return t_interval(diffs)
+
+    def difference(self, metric: str, row: str = SUMMARY_ROW) -> Interval | None:
+        """The paired differences (run minus reference, seed by seed) of ``metric`` in
+        ``row`` of `table_rows`, their mean and interval; ``None`` without a finite pair."""
+        return t_interval([a - b for a, b in self._values(metric, row)])
+
+    def relative(self, metric: str, row: str = SUMMARY_ROW) -> Interval | None:
+        """The paired relative differences ``100 (run / reference - 1)`` in percent, seed by
+        seed, their mean and interval; seeds whose reference value is 0 are left out, and
+        ``None`` without any pair left."""
+        return t_interval([100 * (a / b - 1) for a, b in self._values(metric, row) if b != 0])
 
 
 def group_interval(run: Run, metric: str, row: str = SUMMARY_ROW) -> Interval | None:

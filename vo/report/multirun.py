@@ -100,14 +100,22 @@ def difference_sentence(
     interval = f"95% CI [{diff.low:.3f}, {diff.high:.3f}] over {diff.n} paired seeds"
     if diff.significant:
         direction = "worse" if diff.mean > 0 else "better"
-        return (
+        text = (
             f"{head} {run} is {direction} than {ref} by {diff.mean:+.3f} {unit}, {interval}: "
             "significant."
         )
-    return (
-        f"{head} {run} minus {ref} is {diff.mean:+.3f} {unit}, {interval}: not significant "
-        "(the interval includes 0)."
-    )
+    else:
+        text = (
+            f"{head} {run} minus {ref} is {diff.mean:+.3f} {unit}, {interval}: not significant "
+            "(the interval includes 0)."
+        )
+    relative = comparison.relative(metric, row)
+    if relative is not None and relative.low is not None and relative.high is not None:
+        text += (
+            f" Relative to {ref} on the same seed: {relative.mean:+.1f} % "
+            f"[{relative.low:+.1f}, {relative.high:+.1f}]."
+        )
+    return text
 
 
 def intervals_markdown(runs: list[Run], stats: SeedStats) -> str:
@@ -129,7 +137,8 @@ def intervals_markdown(runs: list[Run], stats: SeedStats) -> str:
     out.write(
         f"\n### Paired differences to {stats.reference_name}\n\n"
         f"Per {over}: the column's value minus its reference's on the same {over}; mean and "
-        "95% CI over the paired runs. Significant: the interval excludes 0.\n\n"
+        "95% CI over the paired runs. Significant: the interval excludes 0. Relative: the "
+        f"same of 100 (value / reference's - 1) per {over}, in percent.\n\n"
     )
     for i in sorted(stats.comparisons):
         for metric, title in metrics.items():
@@ -177,6 +186,8 @@ def runs_csv(runs: list[Run], stats: SeedStats | None = None) -> str:
     ``stats`` (`vo.seedstats.seed_stats`) the columns ``<label> n``, ``<label> ci95 low``,
     ``<label> ci95 high`` of every run, then for every run with a reference
     ``<label> - <reference label>`` (the mean paired difference) and its ``n``,
+    ``ci95 low``, ``ci95 high``, then the relative difference in percent
+    (`vo.seedstats.Comparison.relative`) as ``<label> - <reference label> %`` and its
     ``ci95 low``, ``ci95 high`` follow, for every row. Values are written in full
     precision; empty where a metric is undefined.
     """
@@ -194,6 +205,7 @@ def runs_csv(runs: list[Run], stats: SeedStats | None = None) -> str:
         for _, comparison in comparisons:
             name = f"{comparison.run.label} - {comparison.reference.label}"
             header += [name, f"{name} n", f"{name} ci95 low", f"{name} ci95 high"]
+            header += [f"{name} %", f"{name} % ci95 low", f"{name} % ci95 high"]
     rows: list[list[object]] = []
     for metric in metrics:
         baseline = baselines[metric]
@@ -210,5 +222,8 @@ def runs_csv(runs: list[Run], stats: SeedStats | None = None) -> str:
                 for _, comparison in comparisons:
                     diff = comparison.difference(metric, seq)
                     cells += [None if diff is None else diff.mean, *_interval_cells(diff)]
+                    relative = comparison.relative(metric, seq)
+                    cells += [None if relative is None else relative.mean]
+                    cells += _interval_cells(relative)[1:]
             rows.append([metric, seq, *cells])
     return csv_table(header, rows)
