@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 
 import pytest
 
@@ -45,3 +46,37 @@ def test_the_command_line_module_does_not_import_the_drift_or_baseline_module() 
     loaded = set(json.loads(result.stdout))
     assert "vo.metrics.ate" in loaded
     assert not loaded & {"vo.metrics.kitti", "vo.metrics.baseline"}, loaded
+
+
+def test_the_ate_and_rpe_commands_import_no_dataclasses_shutil_or_scipy(kitti00_paths) -> None:
+    # The modules the start-up budget left out (vo.metrics' docstring, issue: speed), checked
+    # after a whole rpe command has run (argparse's help formatter imports shutil lazily).
+    gt, est = kitti00_paths
+    code = (
+        "import sys, contextlib, io\n"
+        "from vo.metrics.__main__ import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        f"    assert main(['rpe', '--gt', {str(gt)!r}, '--est', {str(est)!r}]) == 0\n"
+        "print(sorted(m for m in ('dataclasses', 'shutil', 'scipy') if m in sys.modules))"
+    )
+    result = run_python(["-c", code])
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
+
+
+def test_help_wraps_at_the_terminal_width_without_shutil() -> None:
+    def help_text(columns: str | None) -> str:
+        env = {k: v for k, v in os.environ.items() if k != "COLUMNS"}
+        if columns is not None:
+            env["COLUMNS"] = columns
+        result = run_python(["-m", "vo.metrics", "rpe", "--help"], env=env)
+        assert result.returncode == 0, result.stderr
+        return result.stdout
+
+    narrow = help_text("60")
+    options = narrow[narrow.index("options:") :].splitlines()
+    # argparse wraps at COLUMNS - 2 (usage lines keep whole options, so only the options).
+    assert max(len(line) for line in options) <= 58 and "--pairs-from" in narrow
+    assert max(len(line) for line in help_text(None).splitlines()) > 58
+    # Not a number: the terminal's width, else 80 columns, as shutil.get_terminal_size.
+    assert help_text("wide") == help_text(None)

@@ -30,7 +30,10 @@ def _help_formatter(prog: str) -> argparse.HelpFormatter:
     finds it. argparse builds a formatter for every argument added and imports shutil for
     its width, and shutil pulls in the compression modules: 1.5 ms of this command's
     start-up budget (1.6x ``python -c "import numpy"``; issue: speed)."""
-    columns = int(os.environ.get("COLUMNS", "0") or 0)
+    try:
+        columns = int(os.environ.get("COLUMNS", ""))
+    except ValueError:  # unset or not a number: ask the terminal, as shutil does
+        columns = 0
     if columns <= 0:
         try:
             columns = os.get_terminal_size(sys.__stdout__.fileno()).columns
