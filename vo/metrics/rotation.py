@@ -37,26 +37,11 @@ NEWTON_STEPS = 3
 """Newton steps: each squares the distance to orthogonality, so 1e-3 ends below 1e-16."""
 
 
-def determinant(matrix: np.ndarray) -> np.ndarray:
-    """``(...)`` determinants of ``(..., 3, 3)`` matrices by cofactor expansion.
-
-    Twenty times faster than ``np.linalg.det`` (one LU factorisation per matrix) on a few
-    thousand poses, a millisecond of the metrics command's start-up budget (issue: speed);
-    the two differ in the last bits only.
-    """
-    m = np.asarray(matrix)
-    return (
-        m[..., 0, 0] * (m[..., 1, 1] * m[..., 2, 2] - m[..., 1, 2] * m[..., 2, 1])
-        - m[..., 0, 1] * (m[..., 1, 0] * m[..., 2, 2] - m[..., 1, 2] * m[..., 2, 0])
-        + m[..., 0, 2] * (m[..., 1, 0] * m[..., 2, 1] - m[..., 1, 1] * m[..., 2, 0])
-    )
-
-
-def _inverse_transpose(x: np.ndarray) -> np.ndarray:
-    # X^-T = cofactor(X) / det(X), written out: np.cross and np.linalg.inv are 2-4x slower
-    # on (K, 3, 3) stacks.
-    (x00, x01, x02), (x10, x11, x12), (x20, x21, x22) = np.moveaxis(x, (-2, -1), (0, 1))
-    cofactor = [
+def _cofactors(m: np.ndarray) -> list[np.ndarray]:
+    """The nine ``(...)`` cofactors of ``(..., 3, 3)`` matrices, row by row, written out:
+    np.cross and np.linalg.inv are 2-4x slower on (K, 3, 3) stacks."""
+    (x00, x01, x02), (x10, x11, x12), (x20, x21, x22) = np.moveaxis(m, (-2, -1), (0, 1))
+    return [
         x11 * x22 - x12 * x21,
         x12 * x20 - x10 * x22,
         x10 * x21 - x11 * x20,
@@ -67,8 +52,29 @@ def _inverse_transpose(x: np.ndarray) -> np.ndarray:
         x02 * x10 - x00 * x12,
         x00 * x11 - x01 * x10,
     ]
-    det = x00 * cofactor[0] + x01 * cofactor[1] + x02 * cofactor[2]
-    return (np.stack(cofactor, axis=-1) / det[..., None]).reshape(x.shape)
+
+
+def _expand(m: np.ndarray, cofactors: list[np.ndarray]) -> np.ndarray:
+    # The determinant along the first row.
+    return m[..., 0, 0] * cofactors[0] + m[..., 0, 1] * cofactors[1] + m[..., 0, 2] * cofactors[2]
+
+
+def determinant(matrix: np.ndarray) -> np.ndarray:
+    """``(...)`` determinants of ``(..., 3, 3)`` matrices by cofactor expansion.
+
+    On KITTI 00's 4541 rotations 0.08 ms against ``np.linalg.det``'s 0.37 (one LU
+    factorisation per matrix), three times a metrics command (issue: speed); the two differ
+    in the last bits only.
+    """
+    m = np.asarray(matrix)
+    return _expand(m, _cofactors(m))
+
+
+def _inverse_transpose(x: np.ndarray) -> np.ndarray:
+    # X^-T = cofactor(X) / det(X).
+    cofactors = _cofactors(x)
+    det = _expand(x, cofactors)
+    return (np.stack(cofactors, axis=-1) / det[..., None]).reshape(x.shape)
 
 
 def nearest_rotation(matrix: np.ndarray) -> np.ndarray:
