@@ -39,10 +39,10 @@ import torch
 from benchmarks import ROOT
 from benchmarks.harness import RunOptions, Timing, environment, time_work
 from tests.shared_data import absent, shared_data
+from vo.geometry.posefile import read_kitti_poses
 from vo.metrics.ate import ate
 from vo.metrics.kitti import DEVKIT_LENGTHS, DEVKIT_STEP, kitti_drift
 from vo.metrics.rpe import rpe
-from vo.posefile import read_kitti_poses
 
 KITTI_GT = "trajectories/kitti/KITTI_00_gt.txt"
 KITTI_EST = "trajectories/kitti/KITTI_00_ORB.txt"

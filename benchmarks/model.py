@@ -54,7 +54,7 @@ from benchmarks.harness import (
     stopwatch,
     time_work,
 )
-from vo.geometry import integrate, pose_to_vec, targets_from_poses, vec_to_pose
+from vo.geometry.lie import integrate, pose_to_vec, targets_from_poses, vec_to_pose
 from vo.models.memory import empty_memory
 from vo.models.network import BeyondTrackingNet, NetworkOutput, build_network
 from vo.registry import LOSSES

@@ -5,7 +5,7 @@ run, full model and tracking only), four networks of the same initial weights tr
 same random batch: ``float32``; ``bf16-mixed`` (bf16 autocast around forward and loss,
 float32 weights, gradients and optimiser, as Lightning's ``precision="bf16-mixed"`` does);
 ``channels-last`` (weights, hence convolutions, in channels-last memory format) and both.
-A step is what a training step of `vo.module.VOModule` does: forward, loss, backward,
+A step is what a training step of `vo.training.module.VOModule` does: forward, loss, backward,
 gradient-norm clipping at the trainer's ``gradient_clip_val`` and an Adam step with the
 configured settings. Beside these four, two candidate changes of the step are measured the
 same way: Adam's fused kernel (``fused=True``) and one intra-op thread instead of the run's
@@ -47,7 +47,7 @@ class Variant:
         bf16: bf16 autocast around forward and loss (Lightning's ``bf16-mixed``).
         channels_last: channels-last weights (the convolutions run channels-last).
         fused_adam: ``torch.optim.Adam(fused=True)`` (one kernel over all parameters)
-            instead of the default per-parameter loop that `vo.module.VOModule` uses.
+            instead of the default per-parameter loop that `vo.training.module.VOModule` uses.
         threads: torch intra-op threads during the step (``None``: the run's setting).
     """
 
@@ -82,7 +82,7 @@ def make_optimizer(
     net: nn.Module, optim: dict[str, Any], fused: bool = False
 ) -> torch.optim.Optimizer:
     """Adam over ``net``'s parameters with the ``optim`` config's settings, as
-    `vo.module.VOModule.configure_optimizers` builds it (the schedule does not change the
+    `vo.training.module.VOModule.configure_optimizers` builds it (the schedule does not change the
     cost of a step and is left out); ``fused`` selects torch's fused kernel."""
     return torch.optim.Adam(
         net.parameters(),

@@ -1,6 +1,6 @@
 """Streaming inference cost per frame early and late in a long stream, and its memory.
 
-A `vo.streaming.StreamingVO` on the default full model (``conf/train.yaml``; eval mode,
+A `vo.evaluation.streaming.StreamingVO` on the default full model (``conf/train.yaml``; eval mode,
 windows of ``data.seq_len`` frames) is fed a stream of frames one at a time, with the state
 carried across windows (late probe at frame `LATE`) and with fresh windows (at `LATE_FRESH`:
 its state is rebuilt every window, so a shorter stream shows the same). Method:
@@ -40,8 +40,8 @@ from benchmarks.harness import (
     stopwatch,
 )
 from benchmarks.model import QUICK_OVERRIDES
+from vo.evaluation.streaming import StreamingVO
 from vo.models.network import NetworkState, build_network
-from vo.streaming import StreamingVO
 
 EARLY = 20
 """The early probe starts at this frame (the frames before it are the warm-up)."""

@@ -41,7 +41,7 @@ from omegaconf import OmegaConf
 
 from benchmarks.harness import environment, sync
 from benchmarks.model import ModelCase, count_gflop
-from vo.config import to_plain, validate
+from vo.training.config import to_plain, validate
 
 log = logging.getLogger(__name__)
 
@@ -143,7 +143,7 @@ def model_case(cfg: dict[str, Any]) -> ModelCase:
 def train_check(overrides: Sequence[str], steps: int, warmup: int) -> dict[str, Any]:
     """Train ``steps`` steps of the composed config; the timing record (module docstring)."""
     from vo.data.datamodule import VODataModule
-    from vo.module import VOModule
+    from vo.training.module import VOModule
 
     if steps <= warmup:
         raise ValueError(f"--steps {steps} must exceed --warmup {warmup}")

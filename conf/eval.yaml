@@ -20,10 +20,10 @@ ckpt_path: ???
 split: test
 # Carry the tracker state and the memory across windows (the refiner restarts at each
 # window: it predicts poses in its window's first frame). Runs frame by frame through
-# vo.streaming.StreamingVO; windows still overlap by one frame. false restarts the network
+# vo.evaluation.streaming.StreamingVO; windows still overlap by one frame. false restarts the network
 # at every window, as in training.
 carry_state: false
-# Run frame by frame through vo.streaming.StreamingVO instead of in windows of seq_len
+# Run frame by frame through vo.evaluation.streaming.StreamingVO instead of in windows of seq_len
 # frames: the same trajectory, up to float32 round-off, except the frames after the last
 # regular window (the windowed run shifts its final window back to end on the last frame).
 streaming: false

@@ -59,7 +59,7 @@ report: true
 # ten times the paper's 1e-4 and halves every 480 steps, so the short run both learns fast
 # and settles. No weight decay (paper: 4e-4, which kitti_paper/tum_paper keep): Adam's L2
 # decay moves a weight by about lr a step wherever the loss gradient is weaker, and at this
-# lr it zeroed whole encoders (the ablation benchmark's room runs, vo.callbacks.WeightWatch).
+# lr it zeroed whole encoders (the ablation benchmark's room runs, vo.training.callbacks.WeightWatch).
 # Chosen on generator seed 1's scenes (12 sequences, 6 held out; seeds 1-3, README "Quick
 # start"): held-out t_rel 23.9 +- 2.0 % at stride 2 without decay; then 24 training
 # sequences instead of 6 (conf/data/synthetic.yaml: paired ATE -4.2 m [-16.9, 8.4]).

@@ -13,7 +13,9 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger, WandbLogger
 
 from tests.tiny import TINY, compose_train
-from vo.callbacks import (
+from vo.errors import ConfigError
+from vo.registry import ENCODERS
+from vo.training.callbacks import (
     BatchNormFreeze,
     WeightWatch,
     build_callbacks,
@@ -21,9 +23,7 @@ from vo.callbacks import (
     largest_weights,
     run_tags,
 )
-from vo.config import to_plain
-from vo.errors import ConfigError
-from vo.registry import ENCODERS
+from vo.training.config import to_plain
 
 
 def _cfg(tmp_path: Path, *overrides: str) -> dict[str, Any]:
@@ -110,7 +110,7 @@ def test_weight_watch_logs_every_log_step_and_warns_once_per_collapsed_part(
         net=_parts(), cfg={"optim": {"lr": 1e-3, "weight_decay": 4e-4}}, log_dict=logged.append
     )
     watch = WeightWatch(threshold=1e-6)
-    with caplog.at_level(logging.WARNING, logger="vo.callbacks"):
+    with caplog.at_level(logging.WARNING, logger="vo.training.callbacks"):
         for step in (10, 15, 20):
             watch.on_train_batch_end(
                 SimpleNamespace(global_step=step, log_every_n_steps=10), module
@@ -160,7 +160,7 @@ def test_batch_norm_freeze_freezes_the_statistics_from_its_step_on(
     freeze = BatchNormFreeze(at_step=2)
     bn = net.encoder.conv1[1]
     seen = []
-    with caplog.at_level(logging.INFO, logger="vo.callbacks"):
+    with caplog.at_level(logging.INFO, logger="vo.training.callbacks"):
         for step in range(4):
             freeze.on_train_batch_start(SimpleNamespace(global_step=step), module)
             before = bn.running_mean.clone()

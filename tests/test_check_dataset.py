@@ -1,4 +1,4 @@
-"""``vo-check-dataset`` (`vo.check_dataset`) on the real snippets, written layouts and broken
+"""``vo-check-dataset`` (`vo.data.check`) on the real snippets, written layouts and broken
 copies."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pytest
 
 from tests.commands import REPO
 from tests.data.layouts import write_kitti, write_tum
-from vo import check_dataset
+from vo.data import check as check_dataset
 
 TOOL = REPO / "tools" / "check_dataset.py"
 
@@ -42,10 +42,10 @@ def test_written_layouts_and_inference_only(
 ) -> None:
     write_kitti(tmp_path / "k", "00", frames=5, camera="image_2")
     write_kitti(tmp_path / "k", "11", frames=4, camera="image_2", poses=False)
-    with caplog.at_level("INFO", logger="vo.check_dataset"):
+    with caplog.at_level("INFO", logger="vo.data.check"):
         assert check_dataset.main(["kitti", str(tmp_path / "k")]) == 0
     # Progress per sequence as it is checked, with its frame count.
-    assert [r.getMessage() for r in caplog.records if r.name == "vo.check_dataset"] == [
+    assert [r.getMessage() for r in caplog.records if r.name == "vo.data.check"] == [
         "sequence 00 (1/2) image_2: 5 frames checked",
         "sequence 11 (2/2) image_2: 4 frames checked",
     ]

@@ -12,18 +12,17 @@ import pytest
 import torch
 
 from tests.tiny import TINY, compose_train
-from vo.checkpoints import (
+from vo.errors import DataError
+from vo.training.checkpoints import (
     CheckpointError,
     check_resume,
     check_state_dict,
     config_differences,
-    load_module,
     read_checkpoint,
     readable_checkpoints,
 )
-from vo.config import to_plain
-from vo.errors import DataError
-from vo.module import VOModule
+from vo.training.config import to_plain
+from vo.training.module import VOModule, load_module
 
 
 class Custom:

@@ -1,5 +1,5 @@
 """``vo-collect`` with ``--mean-over seed`` and the report notebook on the hand-computed
-multirun of ``tests/test_seedstats.py``, and labels of runs (`vo.collect`).
+multirun of ``tests/test_seedstats.py``, and labels of runs (`vo.results.collect`).
 
 The end-to-end runs of real multiruns are in ``tests/framework/test_experiments.py``.
 """
@@ -13,8 +13,8 @@ import pytest
 from tests.commands import execute_notebook, run_python
 from tests.framework.test_experiments import NOTEBOOK, _write_run, read_table
 from tests.test_seedstats import T2, columns, results, write_multirun
-from vo.collect import find_runs, label_runs
-from vo.report import runs_markdown
+from vo.results.collect import find_runs, label_runs
+from vo.results.tables import runs_markdown
 
 
 @pytest.fixture

@@ -14,8 +14,8 @@ import pytest
 import torch
 
 from vo import files
-from vo.callbacks import AtomicCheckpointIO
 from vo.errors import VOError
+from vo.evaluation.figures import new_figure, save_figure
 from vo.files import (
     OutputError,
     atomic_write,
@@ -23,8 +23,8 @@ from vo.files import (
     existing_outputs,
     file_mode,
 )
-from vo.plots import new_figure, save_figure
-from vo.posefile import write_kitti_poses, write_tum_trajectory
+from vo.geometry.posefile import write_kitti_poses, write_tum_trajectory
+from vo.training.callbacks import AtomicCheckpointIO
 
 
 @pytest.fixture

@@ -10,7 +10,7 @@ import torch
 from scipy.linalg import expm, logm
 from scipy.spatial.transform import Rotation
 
-from vo.geometry import (
+from vo.geometry.lie import (
     absolute_poses,
     compose,
     hat,
@@ -27,7 +27,7 @@ from vo.geometry import (
     vec_to_pose,
     vee,
 )
-from vo.posefile import read_kitti_poses
+from vo.geometry.posefile import read_kitti_poses
 
 TOL = 1e-6
 

@@ -12,13 +12,13 @@ from scipy.spatial.transform import Rotation
 
 from tests.models.compose import compose_loss, compose_model
 from tests.tiny import TINY, compose_train
-from vo.config import to_plain
 from vo.errors import ConfigError
-from vo.geometry import integrate, vec_to_pose
-from vo.losses import GeodesicLoss, PaperLoss, UncertaintyLoss, has_refiner
+from vo.geometry.lie import integrate, vec_to_pose
 from vo.models.network import NetworkOutput, NetworkState, build_network
-from vo.module import VOModule
 from vo.registry import LOSSES
+from vo.training.config import to_plain
+from vo.training.losses import GeodesicLoss, PaperLoss, UncertaintyLoss, has_refiner
+from vo.training.module import VOModule
 
 
 def output(rel: torch.Tensor, absolute: torch.Tensor, refined: bool = True) -> NetworkOutput:

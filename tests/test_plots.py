@@ -10,23 +10,22 @@ from vo.data.kitti import KittiSource
 from vo.data.tum import TumSource
 from vo.data.video import ImageFolderSource, VideoSource
 from vo.errors import ConfigError, DataError
-from vo.metrics.baseline import constant_velocity_trajectory
-from vo.metrics.kitti import kitti_drift
-from vo.plots import (
+from vo.evaluation.figures import (
     KMH_PER_MS,
     PLANES,
     drift_plot_status,
-    error_plot_name,
     plot_drift,
     plot_trajectory,
     read_plane,
     save_drift_plots,
     save_figure,
-    trajectory_figures,
     write_plane,
 )
-from vo.posefile import write_kitti_poses
-from vo.runs import Run
+from vo.geometry.posefile import write_kitti_poses
+from vo.metrics.baseline import constant_velocity_trajectory
+from vo.metrics.kitti import kitti_drift
+from vo.results.plots import error_plot_name, trajectory_figures
+from vo.results.runs import Run
 
 
 @pytest.fixture(scope="module")

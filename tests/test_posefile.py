@@ -1,4 +1,5 @@
-"""`vo.posefile`'s format plugins: `write_trajectory` / `read_trajectory` by format name."""
+"""`vo.geometry.posefile`'s format plugins: `write_trajectory` / `read_trajectory` by format
+name."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import numpy as np
 import pytest
 
 from vo.errors import DataError
-from vo.posefile import read_trajectory, write_trajectory
-from vo.trajectory import Trajectory
+from vo.geometry.posefile import read_trajectory, write_trajectory
+from vo.geometry.trajectory import Trajectory
 
 
 def quarter_turn() -> Trajectory:

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from vo.errors import ConfigError
+from vo.geometry.posefile import read_trajectory, write_trajectory
+from vo.geometry.trajectory import Trajectory
 from vo.plugins import describe
-from vo.posefile import read_trajectory, write_trajectory
 from vo.registry import LOSSES, MEMORY_POLICIES, POSE_FORMATS, Registry
-from vo.trajectory import Trajectory
 
 
 def test_unknown_memory_policy_lists_the_memory_policies() -> None:

@@ -12,26 +12,22 @@ import pytest
 
 from tests.framework.test_experiments import _write_run
 from tests.test_seedstats import T_REL, columns, results, write_multirun
-from vo.collect import find_runs, label_runs, merge_runs
-from vo.report import (
+from vo.evaluation.scoring import sequence_mean
+from vo.evaluation.tables import (
     FAILED,
     MISSING,
-    csv_table,
-    difference_sentence,
     kitti_table,
-    markdown_table,
-    number,
     results_table,
-    runs_markdown,
     sequence_line,
     summary_table,
     tum_display_name,
     tum_table,
     unscored_line,
 )
-from vo.runs import metrics_of
-from vo.scoring import sequence_mean
-from vo.seedstats import t_quantile
+from vo.results.collect import find_runs, label_runs, merge_runs
+from vo.results.runs import metrics_of
+from vo.results.seedstats import t_quantile
+from vo.results.tables import csv_table, difference_sentence, markdown_table, number, runs_markdown
 
 SEQUENCES = ("03", "04", "05", "06", "07", "10")
 
@@ -235,7 +231,7 @@ def test_unscored_line_names_the_sequences_and_their_files() -> None:
     assert unscored_line({"07": per_seq["07"]}) is None
 
 
-# A multirun's tables (vo.report.multirun) ------------------------------------------------
+# A multirun's tables (vo.results.tables) ------------------------------------------------
 @pytest.fixture
 def multirun(tmp_path: Path) -> Path:
     return write_multirun(tmp_path / "sweep")

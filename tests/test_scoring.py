@@ -1,4 +1,4 @@
-"""`vo.scoring`: one sequence's scores are the metric functions', pooling is the devkit's
+"""`vo.evaluation.scoring`: one sequence's scores are the metric functions', pooling is the devkit's
 and evo's, and validation's `ScoreMetric` pools to the same bits in any order."""
 
 from __future__ import annotations
@@ -10,17 +10,8 @@ import pytest
 
 from tests.metrics.drives import random_drive
 from vo.errors import VOError
-from vo.metrics import (
-    ate,
-    concat_segments,
-    constant_velocity_trajectory,
-    error_stats,
-    kitti_drift,
-    rpe,
-    summarise_drift,
-)
-from vo.metrics.torchmetrics import ScoreMetric
-from vo.scoring import (
+from vo.evaluation.score_metric import ScoreMetric
+from vo.evaluation.scoring import (
     POOLED,
     baseline_trajectory,
     numbers,
@@ -30,6 +21,15 @@ from vo.scoring import (
     score_sequence,
     sequence_mean,
     summary_row,
+)
+from vo.metrics import (
+    ate,
+    concat_segments,
+    constant_velocity_trajectory,
+    error_stats,
+    kitti_drift,
+    rpe,
+    summarise_drift,
 )
 
 

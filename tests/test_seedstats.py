@@ -1,4 +1,5 @@
-"""Confidence intervals over seeds (`vo.seedstats`) on hand-computed ``results.json`` fixtures.
+"""Confidence intervals over seeds (`vo.results.seedstats`) on hand-computed ``results.json``
+fixtures.
 
 `write_multirun` (also the fixture of the interval tables in ``tests/test_report.py`` and of
 ``vo-collect --mean-over seed`` in ``tests/test_collect.py``) is one multirun of four
@@ -23,10 +24,10 @@ import pytest
 import yaml
 
 from tests.framework.test_experiments import _write_run
-from vo.collect import find_runs, label_runs, merge_runs
 from vo.errors import ConfigError
-from vo.runs import Run
-from vo.seedstats import (
+from vo.results.collect import find_runs, label_runs, merge_runs
+from vo.results.runs import Run
+from vo.results.seedstats import (
     SeedStats,
     find_reference,
     parse_reference,

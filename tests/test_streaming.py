@@ -10,11 +10,11 @@ import torch
 
 from tests.models.compose import compose_model
 from vo.data.windows import evaluation_starts
-from vo.inference import windowed_trajectory
+from vo.evaluation.inference import windowed_trajectory
+from vo.evaluation.streaming import StreamingVO, carry_over
 from vo.models.memory import ParallaxPolicy
 from vo.models.network import BeyondTrackingNet, NetworkState, build_network
-from vo.module import window_poses
-from vo.streaming import StreamingVO, carry_over
+from vo.training.module import window_poses
 
 TINY = [
     "model/encoder=light",

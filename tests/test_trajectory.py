@@ -1,4 +1,4 @@
-"""`vo.trajectory`: `chain_windows` (overlapping windows back into one trajectory, and its
+"""`vo.geometry.trajectory`: `chain_windows` (overlapping windows back into one trajectory, and its
 refusals) and `associate` (TUM's timestamp matching)."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from vo.data.windows import evaluation_starts, relative_to_first
-from vo.trajectory import Trajectory, associate, chain_windows
+from vo.geometry.trajectory import Trajectory, associate, chain_windows
 
 
 def random_trajectory(n: int, seed: int) -> np.ndarray:

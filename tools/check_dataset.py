@@ -1,10 +1,10 @@
-"""``python tools/check_dataset.py ...``: the command ``vo-check-dataset`` (`vo.check_dataset`)."""
+"""``python tools/check_dataset.py ...``: the command ``vo-check-dataset`` (`vo.data.check`)."""
 
 from __future__ import annotations
 
 import sys
 
-from vo.check_dataset import main
+from vo.data.check import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,14 +8,14 @@ where a column merges two runs or more, 95% confidence intervals over the seeds 
 each column's mean and its paired difference to the ``--reference`` column, with a line
 starting ``95% CI`` per metric that says whether the difference is significant.
 
-See `vo.collect` for what is written.
+See `vo.results.collect` for what is written.
 """
 
 from __future__ import annotations
 
 import sys
 
-from vo.collect import main
+from vo.results.collect import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from vo.make_synthetic import main
+from vo.data.synthetic.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

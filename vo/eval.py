@@ -1,11 +1,11 @@
 """``python -m vo.eval ckpt_path=PATH [data=kitti data.root=...]``: evaluate a checkpoint.
 
-The network is rebuilt from the checkpoint alone (`vo.checkpoints.load_module`); every
-sequence of the split runs whole (`vo.inference`: windows chained into one trajectory, or
-frame by frame through `vo.streaming.StreamingVO` with ``streaming=true`` or
-``carry_state=true``), is scored (`vo.scoring`) and written (`vo.evalfiles`). The data config
-is the checkpoint's, or the chosen ``data=...`` group with the checkpoint's window length,
-stride, image size and normalisation unless set on the command line (`eval_data_config`).
+The network is rebuilt from the checkpoint alone (`vo.training.module.load_module`); every
+sequence of the split runs whole (`vo.evaluation.inference`: windows chained into one trajectory, or
+frame by frame through `vo.evaluation.streaming.StreamingVO` with ``streaming=true`` or
+``carry_state=true``), is scored (`vo.evaluation.scoring`) and written (`vo.evaluation.outputs`).
+The data config is the checkpoint's, or the chosen ``data=...`` group with the checkpoint's window
+length, stride, image size and normalisation unless set on the command line (`eval_data_config`).
 
 The run folder (``hydra.run.dir``) receives, and an evaluation never overwrites:
 
@@ -22,7 +22,7 @@ The run folder (``hydra.run.dir``) receives, and an evaluation never overwrites:
   ``plot_plane``: the top views' plane, the data source's;
 - ``table.md``: the paper's Table 1 (KITTI-like data: t_rel / r_rel, "–" under 100 m of path)
   or Table 3 (TUM: the RPE per second in m/s, and frames), printed with
-  `vo.report.summary_table`;
+  `vo.evaluation.tables.summary_table`;
 - ``plots/<seq>_trajectory.png`` (top view) and ``plots/<seq>_drift_length.png`` /
   ``_drift_speed.png`` where a segment bin has the devkit's 3 segments of 100 m or more
   (``all_drift_*.png`` pools the sequences); ``metrics.json`` says why a plot was skipped.
@@ -43,18 +43,18 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from vo import scoring
-from vo.checkpoints import load_module
-from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
 from vo.errors import ConfigError, reports_errors
-from vo.evalfiles import drift_plots, write_scored, write_unscored
+from vo.evaluation import scoring
+from vo.evaluation.inference import resolve_device, sequence_estimates
+from vo.evaluation.outputs import drift_plots, write_scored, write_unscored
+from vo.evaluation.streaming import StreamingVO
+from vo.evaluation.tables import results_table, summary_table, unscored_line
 from vo.files import atomic_write_text, existing_outputs
-from vo.inference import resolve_device, sequence_estimates
+from vo.geometry.posefile import POSE_FORMATS
 from vo.metrics import ALIGNMENTS
-from vo.posefile import POSE_FORMATS
-from vo.report import results_table, summary_table, unscored_line
-from vo.streaming import StreamingVO
+from vo.training.config import to_plain, validate
+from vo.training.module import load_module
 
 log = logging.getLogger(__name__)
 

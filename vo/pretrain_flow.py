@@ -28,13 +28,13 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader
 
-from vo.config import PRECISION_AUTO, select_precision, to_plain
 from vo.data.flow import WRITER, FlowPairs, ensure_flow_set, flow_batch
 from vo.data.synthetic.dataset import read_manifest
 from vo.errors import ConfigError, reports_errors
+from vo.evaluation.inference import resolve_device
 from vo.files import atomic_write, atomic_write_text
-from vo.inference import resolve_device
 from vo.models.flow_decoder import DIV_FLOW, FlowNetS, endpoint_error, multiscale_epe
+from vo.training.config import PRECISION_AUTO, select_precision, to_plain
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ PRECISIONS = (PRECISION_AUTO, "bf16-mixed", "32-true")
 
 def use_bf16(precision: str, device: torch.device) -> bool:
     """Whether to train under bf16 autocast: ``bf16-auto`` decides as the pose training's
-    `vo.config.select_precision` does (bf16 on CUDA and on a CPU with AMX-bf16)."""
+    `vo.training.config.select_precision` does (bf16 on CUDA and on a CPU with AMX-bf16)."""
     if precision not in PRECISIONS:
         raise ConfigError(f"precision={precision!r}; expected one of {list(PRECISIONS)}")
     if precision == PRECISION_AUTO:

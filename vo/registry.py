@@ -173,12 +173,12 @@ MEMORY_POLICIES: Registry[Any] = Registry(
     "memory policy", ("vo.models.memory",), plural="memory policies"
 )
 ATTENTIONS: Registry[Any] = Registry("attention", ("vo.models.attention",))
-LOSSES: Registry[Any] = Registry("loss", ("vo.losses",), plural="losses")
+LOSSES: Registry[Any] = Registry("loss", ("vo.training.losses",), plural="losses")
 DATASETS: Registry[Any] = Registry(
     "dataset", ("vo.data.kitti", "vo.data.tum", "vo.data.video", "vo.data.datasets")
 )
-LOGGERS: Registry[Any] = Registry("logger", ("vo.callbacks",))
-POSE_FORMATS: Registry[Any] = Registry("pose format", ("vo.posefile",))
+LOGGERS: Registry[Any] = Registry("logger", ("vo.training.callbacks",))
+POSE_FORMATS: Registry[Any] = Registry("pose format", ("vo.geometry.posefile",))
 
 REGISTRIES: dict[str, Registry[Any]] = {
     "encoder": ENCODERS,

@@ -24,24 +24,24 @@ from hydra.types import RunMode
 from lightning.fabric.utilities.rank_zero import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
-from vo.callbacks import (
+from vo.data.datamodule import VODataModule
+from vo.data.sampling import LoaderPositionCallback
+from vo.errors import ConfigError, reports_errors
+from vo.evaluation.figures import write_plane
+from vo.evaluation.tables import summary_table
+from vo.files import FULL_DISK, OutputError, atomic_write_text
+from vo.geometry.posefile import write_kitti_poses
+from vo.training.callbacks import (
     AtomicCheckpointIO,
     TrainingStarted,
     build_callbacks,
     build_loggers,
     run_tags,
 )
-from vo.checkpoints import check_resume, readable_checkpoints
-from vo.config import to_plain, validate
-from vo.data.datamodule import VODataModule
-from vo.data.sampling import LoaderPositionCallback
-from vo.errors import ConfigError, reports_errors
-from vo.files import FULL_DISK, OutputError, atomic_write_text
-from vo.module import VOModule
-from vo.plots import write_plane
-from vo.posefile import write_kitti_poses
-from vo.report import summary_table
-from vo.runfolder import RunFolder
+from vo.training.checkpoints import check_resume, readable_checkpoints
+from vo.training.config import to_plain, validate
+from vo.training.module import VOModule
+from vo.training.runfolder import RunFolder
 
 log = logging.getLogger(__name__)
 
@@ -122,7 +122,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     """Train and validate one run described by a composed Hydra config.
 
     A run that fails before its first training step leaves its folder as it found it and
-    its log under ``<paths.output_root>/<task_name>/failed/`` (`vo.runfolder`); the error
+    its log under ``<paths.output_root>/<task_name>/failed/`` (`vo.training.runfolder`); the error
     says where.
 
     Returns:
@@ -203,7 +203,7 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
             for seq, (gt, est) in module.val_trajectories.items():
                 write_kitti_poses(run_dir / "trajectories" / f"{seq}_gt.txt", gt, overwrite=True)
                 write_kitti_poses(run_dir / "trajectories" / f"{seq}_est.txt", est, overwrite=True)
-            # The top views' plane is the data source's; vo.collect reads it from here.
+            # The top views' plane is the data source's; vo.results.collect reads it from here.
             write_plane(run_dir / "trajectories", datamodule.source.plot_plane)
             print(summary_table(results))
     if trainer.is_global_zero:

@@ -18,7 +18,7 @@ lr_monitor: true
 # From this optimiser step on, the network's BatchNorm layers (the encoder's: no other
 # part has any) normalise with their running statistics, as evaluation does, and stop
 # updating them, so the last steps train the network the evaluation runs
-# (vo.callbacks.BatchNormFreeze; needs model.encoder.batch_norm). A batch of 4 windows of
+# (vo.training.callbacks.BatchNormFreeze; needs model.encoder.batch_norm). A batch of 4 windows of
 # consecutive frames has statistics unlike the running ones. null: batch statistics
 # throughout (model.encoder.frozen_batch_norm=true freezes from the start instead, as the
 # ablation benchmark's pretrained encoders do). Off by default: the embedded default
@@ -28,8 +28,8 @@ lr_monitor: true
 freeze_batch_norm_at: null
 # Log weights/<part>_max_abs (encoder, tracker, refiner, attention) every
 # trainer.log_every_n_steps steps and warn when a part's weights have decayed to zero
-# (vo.callbacks.WeightWatch); null turns it off.
+# (vo.training.callbacks.WeightWatch); null turns it off.
 weight_watch:
   # A part whose largest weight is below this is reported as collapsed (an empty mapping
-  # takes vo.callbacks.COLLAPSED, the same 1e-6).
+  # takes vo.training.callbacks.COLLAPSED, the same 1e-6).
   threshold: 1.0e-6

@@ -17,8 +17,8 @@ check_val_every_n_epoch: null
 log_every_n_steps: 10
 # 32-true, bf16-mixed (GPU), 16-mixed ... or bf16-auto: bf16-mixed on an accelerator and on
 # a CPU with AMX-bf16 (Linux /proc/cpuinfo flags; AVX512-BF16 alone is no faster than
-# float32, vo.config.CPU_BF16_FAST), else 32-true; the log says which and why, and the
-# run's config.yaml stores the choice (vo.config.select_precision).
+# float32, vo.training.config.CPU_BF16_FAST), else 32-true; the log says which and why, and the
+# run's config.yaml stores the choice (vo.training.config.select_precision).
 # bf16-auto is the default: on this project's 2-core AMX CPU the embedded default of then
 # (1500 steps of consecutive frames) trained 1.1x faster (251-258 s against 281-284 s a
 # run) and, over seeds 42-44, no worse on held-out t_rel (49.1 +- 5.5 % against

@@ -9,7 +9,7 @@ import torch
 
 from benchmarks.harness import RunOptions
 from benchmarks.model import ModelCase, count_gflop, model_cases
-from vo.geometry import targets_from_poses
+from vo.geometry.lie import targets_from_poses
 from vo.models.encoders import FLOWNETS_LAYERS, scaled
 from vo.models.network import build_network
 from vo.registry import LOSSES

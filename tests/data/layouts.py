@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from vo.posefile import write_kitti_poses, write_tum_trajectory
+from vo.geometry.posefile import write_kitti_poses, write_tum_trajectory
 
 K_ROW = "P{n}: 100 0 16 0 0 100 8 0 0 0 1 0\n"
 """A calib line: fx = fy = 100, cx = 16, cy = 8 (for 32x16 images)."""

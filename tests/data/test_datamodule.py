@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 from tests.data.layouts import write_kitti, write_tum
 from vo.data.datamodule import SequenceSampler, VODataModule, assign_sequences
 from vo.errors import ConfigError, DataError
-from vo.trajectory import chain_windows
+from vo.geometry.trajectory import chain_windows
 
 CONF = Path(__file__).resolve().parents[2] / "conf" / "data"
 

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from tests.data.test_datamodule import data_cfg
-from vo import check_dataset
+from vo.data import check as check_dataset
 from vo.data.datamodule import VODataModule
 from vo.data.synthetic import kitti_camera, tum_camera
 from vo.errors import ConfigError
-from vo.posefile import read_kitti_poses, read_tum_trajectory
-from vo.trajectory import chain_windows
+from vo.geometry.posefile import read_kitti_poses, read_tum_trajectory
+from vo.geometry.trajectory import chain_windows
 
 SMALL = {"sequences": 3, "frames": 14, "height": 32, "width": 64, "seq_len": 4}
 SMALL_LOADER = {"num_workers": 0, "batch_size": 2, "held_out": 1}

@@ -12,11 +12,11 @@ from omegaconf import OmegaConf
 
 from tests.data.layouts import write_tum
 from tests.data.test_datamodule import CONF, data_cfg
-from vo.checks import train_windows_alone
 from vo.data.datamodule import VODataModule
 from vo.data.sequence import ImageSequence
 from vo.data.windows import WindowDraw, window_span
 from vo.errors import ConfigError
+from vo.training.checks import train_windows_alone
 
 NAMES = [f"rgbd_dataset_freiburg2_s{i}" for i in range(3)]
 LENGTHS = (30, 45, 21)
@@ -164,7 +164,7 @@ def test_config_errors(tum_root: Path, tmp_path: Path) -> None:
     cfg = module(tum_root, tmp_path).cfg
     with pytest.raises(ConfigError, match=r"data.train_windows.min_gap = 0; expected an integer"):
         VODataModule({**cfg, "train_windows": {"count": 5, "min_gap": 0, "per_epoch": False}})
-    # With another window choice it is a check across fields (vo.checks, run by validate).
+    # With another window choice it is a check across fields (vo.training.checks, run by validate).
     with pytest.raises(ConfigError, match=r"cannot be combined with data.train_step=2"):
         train_windows_alone({"data": {**cfg, "train_step": 2}})
     with pytest.raises(ConfigError, match=r"data.train_windows = \{'count': 5\}; expected keys"):

@@ -10,8 +10,9 @@ import pytest
 from omegaconf import OmegaConf
 
 from tests.tiny import compose_train
-from vo import config
-from vo.config import (
+from vo.errors import ConfigError
+from vo.training import config
+from vo.training.config import (
     FIELDS,
     _present,
     cpu_bf16_flags,
@@ -20,7 +21,6 @@ from vo.config import (
     to_plain,
     validate,
 )
-from vo.errors import ConfigError
 
 EXPECTED = {
     # experiment: (memory, attention or None when no refiner, data)
@@ -278,7 +278,7 @@ def test_a_data_config_without_priors_is_named(tmp_path: Path) -> None:
         to_plain(cfg)
 
 
-# Checks across fields (vo.checks) -----------------------------------------------------------
+# Checks across fields (vo.training.checks) --------------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -325,7 +325,7 @@ CPUINFO_AVX2 = (
 
 @pytest.fixture
 def cpuinfo(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
-    """Point `vo.config.CPUINFO` at a file the test writes."""
+    """Point `vo.training.config.CPUINFO` at a file the test writes."""
     path = tmp_path / "cpuinfo"
     monkeypatch.setattr(config, "CPUINFO", path)
     return path
@@ -351,7 +351,7 @@ def test_bf16_auto_on_the_cpu_follows_the_cpu_flags(
     if text is not None:
         cpuinfo.write_text(text)
     cfg = compose_train(["trainer.precision=bf16-auto", "trainer.accelerator=cpu"], tmp_path)
-    with caplog.at_level(logging.INFO, logger="vo.config"):
+    with caplog.at_level(logging.INFO, logger="vo.training.config"):
         plain = to_plain(cfg)
     assert plain["trainer"]["precision"] == precision  # what the run uses and stores
     validate(plain)
@@ -365,7 +365,7 @@ def test_bf16_auto_on_an_accelerator_is_lightnings_bf16(
     for accelerator in ("gpu", "cuda"):
         overrides = ["trainer.precision=bf16-auto", f"trainer.accelerator={accelerator}"]
         cfg = compose_train(overrides, tmp_path)
-        with caplog.at_level(logging.INFO, logger="vo.config"):
+        with caplog.at_level(logging.INFO, logger="vo.training.config"):
             assert to_plain(cfg)["trainer"]["precision"] == "bf16-mixed"
         assert f"training on accelerator='{accelerator}'" in caplog.text
 
@@ -385,7 +385,9 @@ def test_other_precisions_are_left_alone_and_the_default_resolves(
     # validate sees resolved configs only: an unresolved bf16-auto is a caller's mistake.
     plain = to_plain(compose_train([], tmp_path))
     plain["trainer"]["precision"] = "bf16-auto"
-    with pytest.raises(ConfigError, match=r"bf16-auto is settled by vo\.config\.to_plain"):
+    with pytest.raises(
+        ConfigError, match=r"bf16-auto is settled by vo\.training\.config\.to_plain"
+    ):
         validate(plain)
 
 
@@ -416,7 +418,7 @@ def test_cpu_training_at_large_sizes_warns_with_the_smoke_overrides(
     overrides: list[str], warned: bool, tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     cfg = compose_train(["trainer.accelerator=cpu", *overrides], tmp_path)
-    with caplog.at_level(logging.WARNING, logger="vo.config"):
+    with caplog.at_level(logging.WARNING, logger="vo.training.config"):
         to_plain(cfg)
     assert (f"A CPU smoke run: add {SMOKE}" in caplog.text) is warned
     if warned:

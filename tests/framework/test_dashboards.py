@@ -33,10 +33,10 @@ from wandb.proto import wandb_internal_pb2
 
 from tests.commands import run_train
 from tests.tiny import compose_train
-from vo.callbacks import build_loggers
-from vo.config import to_plain
 from vo.errors import ConfigError
-from vo.module import attention_entropy, memory_statistics
+from vo.training.callbacks import build_loggers
+from vo.training.config import to_plain
+from vo.training.module import attention_entropy, memory_statistics
 
 # Two steps, no validation during fit, then the report's; a sanity-check validation first
 # (a few batches, not whole sequences) must neither fail nor log.
@@ -106,7 +106,8 @@ def test_tensorboard_holds_scalars_statistics_and_trajectory_image(sweep: Path, 
         assert scalars[tag][-1].step == 2
         assert scalars[tag][-1].value == pytest.approx(value, rel=1e-6)
     assert len(scalars["train/loss"]) == 2
-    # vo.callbacks.WeightWatch: each part's largest weight, logged with the training scalars.
+    # vo.training.callbacks.WeightWatch: each part's largest weight, logged with the training
+    # scalars.
     for part in ("encoder", "tracker", "refiner"):
         assert len(scalars[f"weights/{part}_max_abs"]) == 2
         assert scalars[f"weights/{part}_max_abs"][-1].value > 1e-3

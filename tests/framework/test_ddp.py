@@ -70,7 +70,7 @@ def test_every_rank_sequence_reaches_results_and_logs(runs: dict[str, Any]) -> N
     # Rank 1's sequence is in rank 0's outputs: trajectories are gathered with the results.
     written = sorted(p.name for p in (run / "trajectories").iterdir())
     expected = [f"{s}_{kind}.txt" for s in SEQUENCES for kind in ("est", "gt")]
-    assert written == sorted([*expected, "plot_plane.txt"])  # the top views' plane (vo.plots)
+    assert written == sorted([*expected, "plot_plane.txt"])  # the top views' plane
     with (run / "csv" / "metrics.csv").open() as handle:
         rows = [r for r in csv.DictReader(handle) if r.get("val/ate")]
     # The pooled ATE over all three sequences, logged once per validation by rank 0.

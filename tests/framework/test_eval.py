@@ -28,9 +28,9 @@ from tests.commands import run_module, run_train, train_env
 from tests.framework.untrained import save_untrained
 from vo.errors import ConfigError
 from vo.eval import data_overrides, eval_data_config
-from vo.inference import resolve_device
+from vo.evaluation.inference import resolve_device
+from vo.geometry.posefile import read_kitti_poses, read_trajectory
 from vo.metrics import kitti_drift, rpe
-from vo.posefile import read_kitti_poses, read_trajectory
 
 
 def _evo():  # type: ignore[no-untyped-def]

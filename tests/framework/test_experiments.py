@@ -27,11 +27,11 @@ from hydra import compose, initialize_config_module
 
 from tests.commands import REPO, execute_notebook, run_python, run_train
 from tests.tiny import compose_train
-from vo.collect import find_runs, incomplete_jobs, label_runs, merge_runs
-from vo.config import to_plain, validate
 from vo.errors import DataError
-from vo.report import runs_markdown
-from vo.runs import table_rows, table_spread
+from vo.results.collect import find_runs, incomplete_jobs, label_runs, merge_runs
+from vo.results.runs import table_rows, table_spread
+from vo.results.tables import runs_markdown
+from vo.training.config import to_plain, validate
 
 NOTEBOOK = REPO / "notebooks" / "ablation_report.ipynb"
 # Two optimiser steps and no validation during fit (the interval exceeds them): the final
@@ -341,7 +341,7 @@ def test_launchers_compose() -> None:
     assert slurm._target_.endswith("SlurmLauncher") and slurm.gpus_per_node == 4
 
 
-# vo.collect on bad input --------------------------------------------------------------------
+# vo.results.collect on bad input ------------------------------------------------------------------
 def test_collect_errors_name_the_file(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="no such folder"):
         find_runs([tmp_path / "nothing"])

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from tests.tiny import TINY, compose_train
-from vo.config import to_plain
-from vo.module import NonFiniteLossError, VOModule
+from vo.training.config import to_plain
+from vo.training.module import NonFiniteLossError, VOModule
 
 
 def _module(tmp_path: Path, policy: str) -> VOModule:

@@ -9,9 +9,9 @@ import pytest
 import torch
 
 from tests.tiny import TINY, compose_train
-from vo.config import to_plain, validate
 from vo.errors import ConfigError
-from vo.module import VOModule
+from vo.training.config import to_plain, validate
+from vo.training.module import VOModule
 
 NOWHERE = Path("/nonexistent/vo-test")
 

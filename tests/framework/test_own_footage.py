@@ -21,7 +21,7 @@ from tests.framework.untrained import save_untrained
 from vo.data.datamodule import VODataModule
 from vo.data.video import ImageFolderSource, VideoSource, default_intrinsics
 from vo.errors import ConfigError, DataError
-from vo.posefile import read_kitti_poses, read_tum_trajectory
+from vo.geometry.posefile import read_kitti_poses, read_tum_trajectory
 
 PNG = b"\x89PNG\r\n\x1a\n"
 SIZE = (48, 80)  # native (H, W) of the footage; the checkpoint runs at 64x96

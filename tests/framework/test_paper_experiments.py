@@ -15,10 +15,10 @@ import pytest
 import torch
 
 from tests.tiny import compose_train
-from vo.config import to_plain, validate
 from vo.errors import ConfigError
 from vo.models.encoders import FlowNetSEncoder
 from vo.registry import ENCODERS
+from vo.training.config import to_plain, validate
 
 PAPER = ("kitti_paper", "tum_paper")
 
@@ -104,7 +104,7 @@ def test_paper_sizes_on_the_cpu_warn_with_the_smoke_overrides(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     cfg = _paper("kitti_paper", tmp_path, "model.encoder.pretrained=scratch", "trainer=cpu")
-    with caplog.at_level(logging.WARNING, logger="vo.config"):
+    with caplog.at_level(logging.WARNING, logger="vo.training.config"):
         to_plain(cfg)
     assert "training on the CPU at 1280x384" in caplog.text
     smoke = "data.height=128 data.width=384 model.encoder.width=0.125 trainer.max_steps=20"
@@ -113,6 +113,6 @@ def test_paper_sizes_on_the_cpu_warn_with_the_smoke_overrides(
     caplog.clear()
     ckpt = tmp_path / "flownets.pth.tar"
     cfg = _paper("kitti_paper", tmp_path, f"model.encoder.pretrained={ckpt}", "trainer=cpu")
-    with caplog.at_level(logging.WARNING, logger="vo.config"):
+    with caplog.at_level(logging.WARNING, logger="vo.training.config"):
         to_plain(cfg)
     assert f"add {smoke} model.encoder.pretrained=scratch." in caplog.text

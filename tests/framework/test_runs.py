@@ -15,7 +15,7 @@ import torch
 import yaml
 
 from tests.commands import run_train
-from vo.callbacks import run_tags
+from vo.training.callbacks import run_tags
 
 RUN = ["report=true", "seed=7"]
 
@@ -76,7 +76,7 @@ def test_outputs_get_the_umask_mode_and_the_config_the_tags(first: Path) -> None
     hparams = yaml.safe_load((first / "csv" / "hparams.yaml").read_text())
     assert hparams["cfg"]["tags"] == config["tags"]
     overrides = yaml.safe_load((first / ".hydra" / "overrides.yaml").read_text())
-    assert "seed=7" in overrides  # vo.collect labels runs by these
+    assert "seed=7" in overrides  # vo.results.collect labels runs by these
 
 
 @pytest.mark.slow

@@ -31,7 +31,7 @@ def test_train_writes_checkpoint_metrics_and_config(tmp_path: Path, cache: Path)
     assert (run_dir / "results.json").is_file()
     assert "baseline" in proc.stdout
     # The synthetic street data is in KITTI's camera frame: top views in the x-z plane,
-    # recorded beside the trajectories for vo.collect.
+    # recorded beside the trajectories for vo.results.collect.
     assert (run_dir / "trajectories" / "plot_plane.txt").read_text() == "xz\n"
 
 

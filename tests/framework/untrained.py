@@ -7,12 +7,12 @@ from pathlib import Path
 import torch
 
 from tests.tiny import TINY, compose_train
-from vo.config import to_plain
+from vo.training.config import to_plain
 
 
 def save_untrained(path: Path, seed: int = 0) -> Path:
     """Write the tiny config's network (seq_len 4, 64x96, synthetic data) to ``path``."""
-    from vo.module import VOModule  # imports Lightning
+    from vo.training.module import VOModule  # imports Lightning
 
     cfg = to_plain(compose_train(TINY, path.parent))
     torch.manual_seed(seed)

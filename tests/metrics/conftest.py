@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vo.posefile import read_kitti_poses
+from vo.geometry.posefile import read_kitti_poses
 
 
 @pytest.fixture(scope="session")

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from vo.geometry.trajectory import Trajectory
 from vo.metrics.align import fit_alignment, umeyama
 from vo.metrics.association import match_poses
 from vo.metrics.ate import ate
 from vo.metrics.baseline import constant_velocity_trajectory
 from vo.metrics.rpe import pairs_by_frames, pairs_by_path, rpe
 from vo.metrics.stats import error_stats
-from vo.trajectory import Trajectory
 
 
 def helix(num_poses: int = 60) -> np.ndarray:

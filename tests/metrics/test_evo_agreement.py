@@ -13,10 +13,10 @@ from evo.core import sync  # noqa: E402
 from evo.core.units import Unit  # noqa: E402
 from evo.tools import file_interface  # noqa: E402
 
+from vo.geometry.posefile import read_kitti_poses, read_tum_trajectory  # noqa: E402
 from vo.metrics.association import match_poses  # noqa: E402
 from vo.metrics.ate import ate  # noqa: E402
 from vo.metrics.rpe import rpe  # noqa: E402
-from vo.posefile import read_kitti_poses, read_tum_trajectory  # noqa: E402
 
 STATS = ("rmse", "mean", "median", "std", "min", "max")
 REL = 1e-9

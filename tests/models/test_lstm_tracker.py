@@ -11,11 +11,11 @@ import torch
 
 from tests.commands import run_python, run_train
 from tests.models.compose import compose_model
-from vo.checkpoints import load_module
 from vo.errors import ConfigError
 from vo.models.lstm_tracker import LSTMTracker
 from vo.models.network import build_network
 from vo.registry import TRACKERS
+from vo.training.module import load_module
 
 C, H, W = 4, 2, 3
 """Encoder channels and map size of the unit tests (24 flattened features)."""

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from vo.errors import ConfigError
-from vo.geometry import vec_to_pose
+from vo.geometry.lie import vec_to_pose
 from vo.models.memory import MemoryState, empty_memory
 from vo.registry import MEMORY_POLICIES
 

@@ -7,7 +7,7 @@ import torch
 
 from tests.models.compose import compose_loss, compose_model
 from vo.errors import ConfigError
-from vo.geometry import integrate, pose_to_vec, targets_from_poses, vec_to_pose
+from vo.geometry.lie import integrate, pose_to_vec, targets_from_poses, vec_to_pose
 from vo.models.network import BeyondTrackingNet, NetworkOutput, build_network
 from vo.plugins import describe
 from vo.registry import LOSSES

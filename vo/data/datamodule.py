@@ -44,8 +44,8 @@ from vo.data.windows import (
     training_windows,
 )
 from vo.errors import ConfigError, DataError
+from vo.geometry.trajectory import Trajectory
 from vo.registry import DATASETS
-from vo.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -253,8 +253,9 @@ class VODataModule(L.LightningDataModule):
         count = _integer(value, "count", 1, "data.train_windows.")
         min_gap = _integer(value, "min_gap", 1, "data.train_windows.")
         per_epoch = _flag(value, "per_epoch", "data.train_windows.")
-        # With a count, train_step and random_offset are unused: vo.checks.train_windows_alone
-        # refuses a config that sets them too (vo.config.validate, before this is built).
+        # With a count, train_step and random_offset are unused:
+        # vo.training.checks.train_windows_alone
+        # refuses a config that sets them too (vo.training.config.validate, before this is built).
         return {"count": count, "min_gap": min_gap, "per_epoch": per_epoch}
 
     # sequences -----------------------------------------------------------------------

@@ -17,7 +17,7 @@ import numpy as np
 from vo.data.images import probe_image
 from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
-from vo.posefile import data_lines, parse_numbers, read_kitti_poses
+from vo.geometry.posefile import data_lines, parse_numbers, read_kitti_poses
 from vo.registry import DATASETS
 
 log = logging.getLogger(__name__)

@@ -54,8 +54,8 @@ class SequenceSource(Protocol):
     trajectory_format: str
     """``"kitti"`` or ``"tum"``: the format results on this dataset are written in."""
     plot_plane: str
-    """The two axes a top view of its trajectories shows (`vo.plots.PLANES`): the ground
-    plane, ``"xz"`` for KITTI-like camera frames (y down), ``"xy"`` for TUM's (z up)."""
+    """The two axes a top view of its trajectories shows (`vo.evaluation.figures.PLANES`): the
+    ground plane, ``"xz"`` for KITTI-like camera frames (y down), ``"xy"`` for TUM's (z up)."""
 
     def sequence_names(self) -> list[str]:
         """Names of the sequences present under the root, sorted."""

@@ -20,9 +20,9 @@ import numpy as np
 from vo.data.images import probe_image
 from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
-from vo.posefile import data_lines, parse_numbers, read_tum_trajectory
+from vo.geometry.posefile import data_lines, parse_numbers, read_tum_trajectory
+from vo.geometry.trajectory import associate
 from vo.registry import DATASETS
-from vo.trajectory import associate
 
 log = logging.getLogger(__name__)
 

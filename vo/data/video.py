@@ -2,7 +2,7 @@
 
 Both are sequence sources without ground truth, so they can only be evaluated
 (``python -m vo.eval ckpt_path=... data=video data.path=drive.mp4``): `vo.eval` runs them
-frame by frame through `vo.streaming.StreamingVO` and writes the trajectory (KITTI and
+frame by frame through `vo.evaluation.streaming.StreamingVO` and writes the trajectory (KITTI and
 TUM files) and a top view, unscored. Each source holds one sequence, named after the file
 or folder.
 
@@ -97,7 +97,7 @@ class _OneSequence:
     """The ground plane of a top view: the estimate is in the first camera's frame (looking
     along +z, y down), there being no world frame without ground truth."""
     streamed = True
-    """`vo.eval` runs this source frame by frame (`vo.streaming.StreamingVO`)."""
+    """`vo.eval` runs this source frame by frame (`vo.evaluation.streaming.StreamingVO`)."""
 
     def __init__(self, path: str | Path, what: str) -> None:
         if path is None or str(path) in ("", "???"):

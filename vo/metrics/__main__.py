@@ -1,7 +1,7 @@
 """``python -m vo.metrics kitti|ate|rpe --gt FILE --est FILE ...``: one JSON object on stdout.
 
 Reads KITTI (12 numbers a row) or TUM (``t tx ty tz qx qy qz qw``) files with
-`vo.posefile`; TUM files are associated by timestamp (TUM's rule, ``--max-diff`` seconds),
+`vo.geometry.posefile`; TUM files are associated by timestamp (TUM's rule, ``--max-diff`` seconds),
 KITTI files must have one estimated pose per ground-truth pose. Bad input exits with
 status 2 and one line on stderr naming the files.
 """
@@ -17,11 +17,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from vo.errors import VOError, report_error
+from vo.geometry.posefile import read_trajectory
 from vo.metrics.align import ALIGNMENTS
 from vo.metrics.association import TUM_MAX_DIFFERENCE_S, MatchedPoses, match_poses
 from vo.metrics.ate import ate
 from vo.metrics.rpe import DELTA_UNITS, PAIR_SOURCES, rpe
-from vo.posefile import read_trajectory
 from vo.registry import POSE_FORMATS
 
 

@@ -1,6 +1,6 @@
 """Pairing the poses of two trajectories: by timestamp (TUM's rule) or frame by frame.
 
-Timestamped trajectories are matched with `vo.trajectory.associate`, the greedy one-to-one
+Timestamped trajectories are matched with `vo.geometry.trajectory.associate`, the greedy one-to-one
 rule of TUM's ``associate.py`` (``|t_gt - (t_est + offset)| < max_difference``, default
 0.02 s). ``evo`` (``evo.core.sync.associate_trajectories``) differs: it takes each stamp of
 the *shorter* trajectory, matches it to the nearest stamp of the longer one when
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vo.trajectory import Trajectory, associate
+from vo.geometry.trajectory import Trajectory, associate
 
 TUM_MAX_DIFFERENCE_S = 0.02
 """TUM's ``associate.py`` default: largest accepted time difference (strict) in seconds."""

@@ -320,3 +320,44 @@ def kitti_drift(
         the shortest length has no segment: ``segments == 0`` and NaN averages.
     """
     return summarise_drift(segment_errors(gt, est, lengths, step), lengths)
+
+
+_SEGMENT_FIELDS = ("first", "last", "length", "speed", "t_err", "r_err")
+
+
+def pool_drift(
+    parts: Sequence[DriftSegments],
+    positions: Sequence[int] | np.ndarray | None = None,
+    lengths: Sequence[float] = DEVKIT_LENGTHS,
+) -> KittiDrift:
+    """The devkit drift over the segments of several sequences.
+
+    The devkit sums the float32 segment errors in order: sequence, first frame, length.
+    The segments are pooled in that order, with each segment's sequence given by
+    ``positions``; segments with equal keys are ordered by their errors, so the result
+    never depends on the order of ``parts`` (or of the processes that computed them).
+
+    Args:
+        parts: the segments of each sequence (`vo.metrics.segment_errors`), or one
+            `DriftSegments` holding the segments of many.
+        positions: per part, its sequence's position in the evaluation; or, with one part,
+            ``(S,)`` a position per segment. Default: the parts' order.
+        lengths: the segment lengths (m), for the per-length bins.
+    """
+    if not parts:
+        raise ValueError("no segments to pool (expected at least one sequence)")
+    cols = {f: np.concatenate([getattr(p, f) for p in parts]) for f in _SEGMENT_FIELDS}
+    if positions is None:
+        positions = range(len(parts))
+    positions = np.asarray(positions, dtype=np.int64)
+    if positions.shape[0] == len(parts):
+        seq = np.repeat(positions, [len(p.first) for p in parts])
+    elif len(parts) == 1 and positions.shape[0] == len(cols["first"]):
+        seq = positions
+    else:
+        raise ValueError(
+            f"{positions.shape[0]} positions for {len(parts)} parts of "
+            f"{len(cols['first'])} segments; expected one per part or per segment"
+        )
+    order = np.lexsort((cols["r_err"], cols["t_err"], cols["length"], cols["first"], seq))
+    return summarise_drift(DriftSegments(**{f: v[order] for f, v in cols.items()}), lengths)

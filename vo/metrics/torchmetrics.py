@@ -1,8 +1,6 @@
 """torchmetrics ``Metric`` classes for KITTI drift, ATE and RPE over whole sequences.
 
-`ScoreMetric` is validation's: it holds the errors of the `vo.scoring.SequenceScore` of
-each sequence and pools them with `vo.scoring.pool`, the one definition ``vo.eval`` uses
-too; the metric only adds the reduction over processes.
+Validation's `vo.evaluation.score_metric.ScoreMetric` keeps its states with the helpers here.
 
 Each ``update(gt, est)`` takes one whole sequence, ``(N, 4, 4)`` poses as tensors or
 arrays, and appends its per-segment or per-frame errors to list states reduced with
@@ -19,7 +17,6 @@ every sequence, not the mean of per-sequence RMSEs.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -29,12 +26,18 @@ from torchmetrics import Metric
 from torchmetrics.utilities import dim_zero_cat
 
 from vo.metrics.ate import ate
-from vo.metrics.kitti import DEVKIT_LENGTHS, DEVKIT_STEP, DriftSegments, KittiDrift, segment_errors
+from vo.metrics.kitti import (
+    DEVKIT_LENGTHS,
+    DEVKIT_STEP,
+    DriftSegments,
+    KittiDrift,
+    pool_drift,
+    segment_errors,
+)
 from vo.metrics.rpe import rpe
 from vo.metrics.stats import ErrorStats, error_stats
-from vo.scoring import PooledScore, SequenceScore, pool, pool_drift
 
-_DRIFT_STATES: dict[str, torch.dtype] = {
+DRIFT_STATES: dict[str, torch.dtype] = {
     "sequence": torch.int64,
     "first": torch.int64,
     "last": torch.int64,
@@ -51,30 +54,30 @@ def _numpy(poses: Tensor | np.ndarray) -> np.ndarray:
     return np.asarray(poses, dtype=np.float64)
 
 
-def _state(metric: Metric, name: str, dtype: torch.dtype) -> np.ndarray:
+def state_array(metric: Metric, name: str, dtype: torch.dtype) -> np.ndarray:
     values = getattr(metric, name)
     if isinstance(values, list) and not values:
         return torch.zeros(0, dtype=dtype).numpy()
     return dim_zero_cat(values).detach().cpu().numpy()
 
 
-def _append_segments(metric: Metric, segments: DriftSegments, sequence: int) -> None:
-    columns = {name: getattr(segments, name) for name in _DRIFT_STATES if name != "sequence"}
+def append_segments(metric: Metric, segments: DriftSegments, sequence: int) -> None:
+    columns = {name: getattr(segments, name) for name in DRIFT_STATES if name != "sequence"}
     columns["sequence"] = np.full(len(segments), sequence, dtype=np.int64)
-    for name, dtype in _DRIFT_STATES.items():
+    for name, dtype in DRIFT_STATES.items():
         getattr(metric, name).append(torch.as_tensor(columns[name], dtype=dtype).to(metric.device))
 
 
-def _segment_states(metric: Metric) -> tuple[DriftSegments, np.ndarray]:
+def segment_states(metric: Metric) -> tuple[DriftSegments, np.ndarray]:
     """The segment states as one `DriftSegments` and ``(S,)`` the sequence of each."""
-    cols = {name: _state(metric, name, dtype) for name, dtype in _DRIFT_STATES.items()}
-    segments = DriftSegments(**{n: cols[n] for n in _DRIFT_STATES if n != "sequence"})
+    cols = {name: state_array(metric, name, dtype) for name, dtype in DRIFT_STATES.items()}
+    segments = DriftSegments(**{n: cols[n] for n in DRIFT_STATES if n != "sequence"})
     return segments, cols["sequence"]
 
 
 def _pooled_drift(metric: Metric, lengths: Sequence[float] = DEVKIT_LENGTHS) -> KittiDrift:
-    """`vo.scoring.pool_drift` of the segment states (their canonical order)."""
-    segments, sequence = _segment_states(metric)
+    """`vo.metrics.kitti.pool_drift` of the segment states (their canonical order)."""
+    segments, sequence = segment_states(metric)
     return pool_drift([segments], sequence, lengths)
 
 
@@ -111,7 +114,7 @@ class KittiDriftMetric(Metric):
         super().__init__(**kwargs)
         self.lengths = tuple(float(x) for x in lengths)
         self.step = int(step)
-        for name in _DRIFT_STATES:
+        for name in DRIFT_STATES:
             self.add_state(name, default=[], dist_reduce_fx="cat")
 
     def update(self, gt: Tensor | np.ndarray, est: Tensor | np.ndarray, sequence: int = 0) -> None:
@@ -123,7 +126,7 @@ class KittiDriftMetric(Metric):
             sequence: the sequence's position in the evaluation (orders the pooled sum).
         """
         segments = segment_errors(_numpy(gt), _numpy(est), self.lengths, self.step)
-        _append_segments(self, segments, sequence)
+        append_segments(self, segments, sequence)
 
     def compute(self) -> dict[str, Tensor]:
         """Pooled drift; see the class docstring for the keys."""
@@ -167,7 +170,7 @@ class AteMetric(Metric):
 
     def compute(self) -> dict[str, Tensor]:
         """Pooled ATE; see the class docstring for the keys."""
-        stats = error_stats(_state(self, "errors", torch.float64))
+        stats = error_stats(state_array(self, "errors", torch.float64))
         out = _stats_tensors(stats)
         out["matches"] = torch.tensor(stats.count, dtype=torch.int64)
         out["sequences"] = self.sequences.detach().cpu().clone()
@@ -212,87 +215,9 @@ class RpeMetric(Metric):
 
     def compute(self) -> dict[str, Tensor]:
         """Pooled RPE; see the class docstring for the keys."""
-        trans = error_stats(_state(self, "trans_errors", torch.float64))
-        rot = error_stats(_state(self, "rot_errors", torch.float64))
+        trans = error_stats(state_array(self, "trans_errors", torch.float64))
+        rot = error_stats(state_array(self, "rot_errors", torch.float64))
         out = _stats_tensors(trans, "trans_")
         out.update(_stats_tensors(rot, "rot_"))
         out["pairs"] = torch.tensor(trans.count, dtype=torch.int64)
         return out
-
-
-class ScoreMetric(Metric):
-    """Validation's scores pooled over the sequences of every process (`vo.scoring.pool`).
-
-    ``update(score, sequence)`` adds one `vo.scoring.SequenceScore` (its segments, ATE,
-    1-frame RPE and RPE-per-second errors) with its sequence's position in the evaluation
-    list; ``compute()`` returns the `vo.scoring.PooledScore` that `vo.scoring.pool_scores`
-    gives for the same sequences, whatever the order of updates and processes.
-    """
-
-    is_differentiable = False
-    higher_is_better = False
-    full_state_update = False
-
-    _ERRORS = ("ate_errors", "rpe_trans", "rpe_rot", "speed_errors")
-
-    def __init__(self, **kwargs) -> None:
-        super().__init__(**kwargs)
-        for name in (*_DRIFT_STATES, *self._ERRORS):
-            self.add_state(name, default=[], dist_reduce_fx="cat")
-        for name in ("frames", "sequences", "with_speed"):
-            self.add_state(name, default=torch.tensor(0), dist_reduce_fx="sum")
-
-    def update(self, score: SequenceScore, sequence: int) -> None:
-        """Add one sequence's score; ``sequence``: its position in the evaluation list."""
-        _append_segments(self, score.drift.per_segment, sequence)
-        errors = {
-            "ate_errors": score.ate.errors,
-            "rpe_trans": score.rpe.trans_errors,
-            "rpe_rot": score.rpe.rot_errors,
-            "speed_errors": score.speed_errors,
-        }
-        for name, values in errors.items():
-            if values is not None:
-                tensor = torch.as_tensor(values, dtype=torch.float64, device=self.device)
-                getattr(self, name).append(tensor)
-        self.frames += score.frames
-        self.sequences += 1
-        self.with_speed += score.speed_errors is not None
-
-    def pooled(self) -> PooledScore:
-        """The pooled scores over the states of every process (`vo.scoring.PooledScore`).
-
-        `compute` returns tensors (torchmetrics post-processes its output, which a frozen
-        dataclass does not survive); this gives the whole record, synchronised the same way.
-        """
-        with self.sync_context(should_sync=self._to_sync, should_unsync=self._should_unsync):
-            return self._pool()
-
-    def compute(self) -> dict[str, Tensor]:
-        """``t_rel``, ``r_rel``, ``ate_rmse``, ``rpe_trans_rmse``, ``rpe_rot_rmse`` and
-        ``speed_rmse`` (NaN when not scored) of `pooled`, as tensors."""
-        pooled = self._pool()
-        values = {
-            "t_rel": pooled.drift.t_rel,
-            "r_rel": pooled.drift.r_rel,
-            "ate_rmse": pooled.ate.rmse,
-            "rpe_trans_rmse": pooled.rpe_trans.rmse,
-            "rpe_rot_rmse": pooled.rpe_rot.rmse,
-            "speed_rmse": math.nan if pooled.speed is None else pooled.speed.rmse,
-        }
-        return {k: torch.tensor(v, dtype=torch.float64) for k, v in values.items()}
-
-    def _pool(self) -> PooledScore:
-        segments, sequence = _segment_states(self)
-        errors = {name: [_state(self, name, torch.float64)] for name in self._ERRORS}
-        sequences = int(self.sequences)
-        return pool(
-            [segments],
-            sequence,
-            errors["ate_errors"],
-            errors["rpe_trans"],
-            errors["rpe_rot"],
-            errors["speed_errors"] if int(self.with_speed) == sequences else None,
-            sequences=sequences,
-            frames=int(self.frames),
-        )

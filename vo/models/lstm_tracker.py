@@ -16,7 +16,7 @@ pooling is the identity (skipped) and the input is DeepVO's flattened map exactl
 ``[2, 6]`` for this project's 384x128 default. Other image sizes still run (the first call
 logs the pooling it applies). A size fixed at construction, rather than inferred at the
 first call (``nn.LazyLinear``), keeps every parameter shaped when the network is built: the
-optimiser, DDP and checkpoint loading with its shape check (`vo.checkpoints`) need that.
+optimiser, DDP and checkpoint loading with its shape check (`vo.training.checkpoints`) need that.
 
 Output. ``O_t`` is the top LSTM layer's output as a ``(B, hidden_channels, 1, 1)`` map, so
 the tracker's outputs have the documented 4-D shape; they are not spatial maps, so this

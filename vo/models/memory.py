@@ -48,7 +48,7 @@ import torch
 from torch import Tensor
 
 from vo.errors import ConfigError
-from vo.geometry import inverse, rotation_angle
+from vo.geometry.lie import inverse, rotation_angle
 from vo.registry import MEMORY_POLICIES
 
 

@@ -16,7 +16,7 @@ reading) step 3 runs for all steps of a call before steps 4-5 of any, so every v
 window is refined against the memory of the whole window; with ``causal`` steps 3-5 run
 together per step and view ``t`` sees only states up to ``t``. The scope applies to the
 steps of one call: `forward` over a window gives the window reading, `step` (one step per
-call) is causal by construction, which is why `vo.streaming.StreamingVO` feeds a
+call) is causal by construction, which is why `vo.evaluation.streaming.StreamingVO` feeds a
 ``window``-scope network whole windows.
 
 With the ``none`` memory policy steps 3-5 do not exist (no parameters are built) and the
@@ -49,7 +49,7 @@ from torch import Tensor, nn
 from torch.profiler import record_function
 
 from vo.errors import ConfigError
-from vo.geometry import full_precision, integrate, pose_to_vec, vec_to_pose
+from vo.geometry.lie import full_precision, integrate, pose_to_vec, vec_to_pose
 from vo.models.attention import AttentionResult
 from vo.models.convlstm import LSTMState
 from vo.models.memory import MemoryPolicy, MemoryState, empty_memory

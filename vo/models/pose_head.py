@@ -5,7 +5,7 @@ from __future__ import annotations
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
-from vo.geometry import full_precision
+from vo.geometry.lie import full_precision
 from vo.models.init import LEAKY_SLOPE, init_conv
 from vo.models.same_conv import SameConv2d
 

@@ -58,7 +58,7 @@ def checkpoint_file(pretrained: str | Path | None) -> Path | None:
 
     Raises:
         ConfigError: ``pretrained`` is still ``???`` (a paper experiment's encoder resolved
-            without `vo.config.to_plain`, which names the key itself).
+            without `vo.training.config.to_plain`, which names the key itself).
     """
     if pretrained is None or (isinstance(pretrained, str) and pretrained == SCRATCH):
         return None

@@ -6,5 +6,5 @@ slots: ${data.seq_len}
 # constructed, the Refining module estimates the absolute pose of each view"): the policy runs
 # over the whole window first, then every view is refined against that buffer, so later frames
 # refine earlier poses. causal: only the states stored up to the current frame, for online
-# output as each frame arrives (vo.streaming.StreamingVO emits per frame).
+# output as each frame arrives (vo.evaluation.streaming.StreamingVO emits per frame).
 scope: window

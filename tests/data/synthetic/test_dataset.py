@@ -21,7 +21,7 @@ from vo.data.synthetic import (
 )
 from vo.data.synthetic import dataset as synthetic
 from vo.errors import ConfigError, DataError
-from vo.posefile import read_tum_trajectory
+from vo.geometry.posefile import read_tum_trajectory
 
 
 def _files(root: Path) -> list[Path]:

@@ -16,8 +16,8 @@ from vo.data.synthetic import (
     sequence_scene,
     tum_camera,
 )
-from vo.posefile import read_kitti_poses, read_tum_trajectory
-from vo.trajectory import associate
+from vo.geometry.posefile import read_kitti_poses, read_tum_trajectory
+from vo.geometry.trajectory import associate
 
 
 def test_kitti_layout(kitti_set: Path) -> None:

@@ -48,7 +48,7 @@ import numpy as np
 from vo.data.synthetic.geometry import PinholeCamera
 from vo.data.synthetic.scene import Scene
 from vo.errors import ConfigError, DataError
-from vo.posefile import write_kitti_poses, write_tum_trajectory
+from vo.geometry.posefile import write_kitti_poses, write_tum_trajectory
 
 LAYOUTS = ("kitti", "tum")
 """Dataset layouts `generate` writes."""

@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from vo.geometry import inverse, vec_to_pose
+from vo.geometry.lie import inverse, vec_to_pose
 from vo.models.memory import MemoryState
 from vo.models.network import BeyondTrackingNet, NetworkState
 

@@ -1,14 +1,14 @@
 """Checks that relate two or more config fields: the one place for them.
 
-`vo.config.validate` runs `CHECKS` on a resolved config after every field's own type and
-range (`vo.config.FIELDS`) and the plugin names, so a check here may rely on the types of the
-values it compares and on the plugins being registered ones.
+`vo.training.config.validate` runs `CHECKS` on a resolved config after every field's own type and
+range (`vo.training.config.FIELDS`) and the plugin names, so a check here may rely on the types of
+the values it compares and on the plugins being registered ones.
 Plugins and the data module check only their own arguments (a memory policy its slots, the
 data module each data key by itself); a rule that needs two fields, of one config group or
 of two, is a function here, listed in `CHECKS`. This module imports no torch, so a bad
 combination stops a run before anything is built.
 
-`training_priors` runs in `vo.config.to_plain` instead, before interpolations are resolved:
+`training_priors` runs in `vo.training.config.to_plain` instead, before interpolations are resolved:
 the loss and memory configs read ``data.priors`` by interpolation, and a data config without
 priors would otherwise stop there with OmegaConf's "Interpolation key not found". (A resolved
 config cannot tell a training from an evaluation: `vo.eval` validates the checkpoint's
@@ -44,7 +44,7 @@ def training_priors(cfg: Mapping[str, Any]) -> None:
     Relates ``trainer`` (present in a composed config: it trains) with ``data.priors``: a
     mapping of `PRIOR_KEYS` for a dataset with ground truth, ``null`` for a source without
     it (a video, your own images), which can then only be evaluated. Reads no interpolated
-    value: `vo.config.to_plain` runs it on the composed config before resolving it.
+    value: `vo.training.config.to_plain` runs it on the composed config before resolving it.
     """
     data = cfg.get("data")
     if "trainer" not in cfg or not isinstance(data, Mapping) or "name" not in data:
@@ -157,11 +157,12 @@ CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (
     freezing_needs_batch_norm,
     frozen_batch_norm_alone,
 )
-"""The cross-field checks `vo.config.validate` runs on a resolved config, in order; each
-raises `ConfigError` (`training_priors` runs in `vo.config.to_plain`, see above)."""
+"""The cross-field checks `vo.training.config.validate` runs on a resolved config, in order; each
+raises `ConfigError` (`training_priors` runs in `vo.training.config.to_plain`, see above)."""
 
 
 def check_fields_together(cfg: Mapping[str, Any]) -> None:
-    """Run `CHECKS` on a resolved config whose fields have their types (`vo.config.FIELDS`)."""
+    """Run `CHECKS` on a resolved config whose fields have their types
+    (`vo.training.config.FIELDS`)."""
     for check in CHECKS:
         check(cfg)

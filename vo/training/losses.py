@@ -43,7 +43,7 @@ import torch
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
-from vo.geometry import rotation_angle, so3_exp
+from vo.geometry.lie import rotation_angle, so3_exp
 from vo.models.network import NetworkOutput
 from vo.registry import LOSSES
 

@@ -32,11 +32,11 @@ from lightning.pytorch.callbacks import Callback, LearningRateMonitor, ModelChec
 from lightning.pytorch.loggers import CSVLogger, Logger, TensorBoardLogger, WandbLogger
 from matplotlib.figure import Figure
 
-from vo.checkpoints import read_checkpoint
 from vo.errors import ConfigError
 from vo.files import atomic_write
 from vo.models.encoders import freeze_batch_norm
 from vo.registry import LOGGERS, check_keys
+from vo.training.checkpoints import read_checkpoint
 
 log = logging.getLogger(__name__)
 
@@ -189,7 +189,7 @@ class AtomicCheckpointIO(TorchCheckpointIO):
     truncation: a full disk then leaves a truncated ``last.ckpt`` in place of the good one.
     Here ``torch.save`` streams into a temporary file beside the destination, which is
     fsynced and renamed over it (`vo.files.atomic_write`): the previous checkpoint stays
-    whole until the new one is. Reading goes through `vo.checkpoints.read_checkpoint`
+    whole until the new one is. Reading goes through `vo.training.checkpoints.read_checkpoint`
     (weights only; a damaged file is named with the checkpoints beside it that read).
     """
 

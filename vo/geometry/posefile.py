@@ -3,7 +3,7 @@
 KITTI: one row per frame, 12 numbers, the row-major 3x4 camera-to-world matrix.
 TUM: ``timestamp tx ty tz qx qy qz qw`` per row, ``#`` comments allowed.
 Every parse error names the file, the 1-based line, the value and what was expected.
-The readers return a `vo.trajectory.Trajectory`; `data_lines` and `parse_numbers` are the
+The readers return a `vo.geometry.trajectory.Trajectory`; `data_lines` and `parse_numbers` are the
 line parsers of every text file the loaders read (calibration, timestamps, image lists).
 
 The formats are plugins of `vo.registry.POSE_FORMATS` (`KittiFormat`, `TumFormat`), so
@@ -22,9 +22,9 @@ import numpy as np
 
 from vo.errors import DataError
 from vo.files import atomic_write_text
+from vo.geometry.trajectory import Trajectory
 from vo.metrics.rotation import determinant, matrix_to_quat
 from vo.registry import POSE_FORMATS
-from vo.trajectory import Trajectory
 
 ORTHONORMAL_TOL = 1e-3
 """Largest accepted ``max|R^T R - I|`` and ``|det R - 1|`` for a pose-file rotation."""

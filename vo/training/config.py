@@ -7,7 +7,7 @@ once with a message that names the key, the value and what to change.
   warning on a CPU training at the paper's sizes).
 - `validate` runs every check of a resolved config: the types and ranges of the numeric
   fields of ``trainer``, ``optim`` and ``data`` (`FIELDS`), then the checks that relate
-  fields (`vo.checks.CHECKS`, the one place for them), plugin names and the encoder's
+  fields (`vo.training.checks.CHECKS`, the one place for them), plugin names and the encoder's
   checkpoint path.
 """
 
@@ -22,9 +22,9 @@ from typing import Any
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import InterpolationResolutionError, MissingMandatoryValue
 
-from vo.checks import check_fields_together, training_priors
 from vo.errors import ConfigError
 from vo.registry import ATTENTIONS, DATASETS, ENCODERS, LOSSES, MEMORY_POLICIES, TRACKERS, Registry
+from vo.training.checks import check_fields_together, training_priors
 
 log = logging.getLogger(__name__)
 
@@ -86,7 +86,7 @@ def to_plain(cfg: DictConfig | Mapping[str, Any]) -> dict[str, Any]:
     (`resolve_machine`), so that the stored config says what actually ran.
 
     Raises:
-        ConfigError: a training's data config has no priors (`vo.checks.training_priors`:
+        ConfigError: a training's data config has no priors (`vo.training.checks.training_priors`:
             its interpolations could not resolve), values are left ``???`` (naming every
             such key and what to pass) or an interpolation does not resolve.
     """
@@ -186,7 +186,7 @@ def select_precision(trainer: Mapping[str, Any]) -> tuple[str, str]:
     if flags:
         return "32-true", (
             f"the CPU has {' and '.join(flags)} but not {CPU_BF16_FAST}: bf16 autocast is no "
-            "faster there than float32 (vo.config.CPU_BF16_FAST), so float32 is kept"
+            "faster there than float32 (vo.training.config.CPU_BF16_FAST), so float32 is kept"
         )
     return "32-true", (
         f"the CPU has neither {' nor '.join(CPU_BF16_FLAGS)} (bf16 would be emulated and slower)"
@@ -342,7 +342,8 @@ FIELDS: tuple[Field, ...] = (
         null="a window every train_step frames",
         optional=True,
     ),
-    # data.priors (absent or null for sources without ground truth: vo.checks.training_priors)
+    # data.priors (absent or null for sources without ground truth:
+    # vo.training.checks.training_priors)
     _data("priors.k", float, 0, "the loss's rotation weight cannot be negative", optional=True),
     _data("priors.theta_rot", float, 0, "a memory threshold in radians", optional=True),
     _data("priors.theta_trans", float, 0, "a memory threshold in metres", optional=True),
@@ -432,8 +433,8 @@ def _check_trainer_unions(trainer: Mapping[str, Any]) -> None:
         )
     if trainer.get("precision") == PRECISION_AUTO:
         raise ConfigError(
-            f"trainer.precision={PRECISION_AUTO} is settled by vo.config.to_plain; validate the "
-            "config that to_plain returns"
+            f"trainer.precision={PRECISION_AUTO} is settled by vo.training.config.to_plain; "
+            "validate the config that to_plain returns"
         )
 
 
@@ -455,7 +456,7 @@ def validate(cfg: Mapping[str, Any]) -> None:
 
     Types and ranges come first (`FIELDS`), so that a value of the wrong type is named
     before anything compares it; then the fields of several forms, the encoder checkpoint,
-    plugin names, and last the checks that relate fields (`vo.checks.CHECKS`: the dataset
+    plugin names, and last the checks that relate fields (`vo.training.checks.CHECKS`: the dataset
     folder, the training windows), which may then rely on the names being known.
     """
     for field in FIELDS:

@@ -3,7 +3,7 @@
     vo-check-dataset kitti /data/kitti/odometry/dataset [--camera image_0]
     vo-check-dataset tum /data/tum [--max-difference 0.02] [--offset 0]
 
-(``python -m vo.check_dataset`` and ``python tools/check_dataset.py`` are the same command.)
+(``python -m vo.data.check`` and ``python tools/check_dataset.py`` are the same command.)
 
 Every sequence is read with the loaders training uses, and every image is decoded (with
 --no-decode only each file's header is read, as training's set-up check does: size,

@@ -3,9 +3,9 @@
 It builds the network and the loss from their configs through the registries, so the
 paper's ablations are config overrides of this one class. Validation runs whole held-out
 sequences: window predictions are chained into one trajectory per sequence and scored by
-`vo.scoring` (KITTI drift, ATE, RPE per second), next to a constant-velocity baseline; the
-pooled numbers come from `vo.scoring.pool` through `vo.metrics.torchmetrics.ScoreMetric`,
-which gathers the errors of every process.
+`vo.evaluation.scoring` (KITTI drift, ATE, RPE per second), next to a constant-velocity baseline;
+the pooled numbers come from `vo.evaluation.scoring.pool` through
+`vo.metrics.torchmetrics.ScoreMetric`, which gathers the errors of every process.
 
 Each validation logs ``val/t_rel``, ``val/r_rel``, ``val/ate``, ``val/rpe_trans`` (the
 translational RPE over pairs ``val.rpe_seconds`` apart, RMSE in m/s for 1 s: the paper's
@@ -21,8 +21,10 @@ are gathered, so every number (and figure, drawn by rank 0) covers all sequences
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import defaultdict
+from pathlib import Path
 from typing import Any
 
 import lightning as L
@@ -32,15 +34,24 @@ import torch.distributed as dist
 from torch import nn
 from torchmetrics import MeanMetric
 
-from vo.callbacks import log_figure
 from vo.errors import ConfigError, VOError
-from vo.geometry import full_precision, targets_from_poses, vec_to_pose
-from vo.metrics.torchmetrics import ScoreMetric
+from vo.evaluation.figures import plot_trajectory
+from vo.evaluation.inference import window_poses
+from vo.evaluation.score_metric import ScoreMetric
+from vo.evaluation.scoring import POOLED, baseline_trajectory, score_sequence, summary_row
+from vo.geometry.lie import full_precision, targets_from_poses
+from vo.geometry.trajectory import chain_windows
 from vo.models.network import BeyondTrackingNet, NetworkOutput, build_network
-from vo.plots import plot_trajectory
 from vo.registry import LOSSES
-from vo.scoring import POOLED, baseline_trajectory, score_sequence, summary_row
-from vo.trajectory import chain_windows
+from vo.training.callbacks import log_figure
+from vo.training.checkpoints import (
+    CheckpointError,
+    check_state_dict,
+    read_checkpoint,
+    stored_config,
+)
+
+log = logging.getLogger(__name__)
 
 _MEAN_NAMES = (
     "window_loss",
@@ -76,22 +87,6 @@ def parameter_groups(
         {"params": list(encoder.parameters()), "lr": lr * encoder_lr_scale, "name": "encoder"},
         {"params": rest, "lr": lr, "name": "rest"},
     ]
-
-
-def window_poses(output: NetworkOutput) -> torch.Tensor:
-    """Absolute window poses with the first frame's identity prepended.
-
-    Args:
-        output: network output whose ``abs`` is ``(B, T-1, 6)``.
-
-    Returns:
-        ``(B, T, 4, 4)`` float64 camera-to-window-start poses.
-    """
-    # In float64: under bf16 autocast the vectors are bf16, and rotations built in bf16 are
-    # orthonormal only to about 1e-3 (the pose files' readers refuse that).
-    poses = vec_to_pose(output.abs.double())
-    eye = torch.eye(4, dtype=poses.dtype, device=poses.device).expand(poses.shape[0], 1, 4, 4)
-    return torch.cat([eye, poses], dim=1)
 
 
 def attention_entropy(weights: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -172,7 +167,7 @@ class VOModule(L.LightningModule):
         self.ate_align: str = cfg.get("val", {}).get("ate_align", "se3")
         self.rpe_seconds: float = cfg.get("val", {}).get("rpe_seconds", 1.0)
         # The model's and the baseline's scores pooled over every sequence of every process
-        # (vo.scoring.pool, reduced by torchmetrics).
+        # (vo.evaluation.scoring.pool, reduced by torchmetrics).
         self.val_scores = nn.ModuleDict({name: ScoreMetric() for name in ("val", "baseline")})
         # Means over every validation window / step of every process, reduced at epoch end
         # (torchmetrics states), so ranks may see different numbers of batches.
@@ -266,8 +261,8 @@ class VOModule(L.LightningModule):
     def _score_sequences(
         self,
     ) -> tuple[dict[str, dict[str, float]], dict[str, tuple[np.ndarray, np.ndarray]]]:
-        """Chain this process's windows per sequence, score them (`vo.scoring`) and update
-        the pooled scores."""
+        """Chain this process's windows per sequence, score them (`vo.evaluation.scoring`) and
+        update the pooled scores."""
         datamodule = self.trainer.datamodule
         motion = datamodule.mean_relative_motion()
         # A sequence's position in the validation list orders the pooled drift (devkit).
@@ -380,3 +375,41 @@ class VOModule(L.LightningModule):
             "optimizer": optimizer,
             "lr_scheduler": {"scheduler": scheduler, "interval": "step", "frequency": 1},
         }
+
+
+def load_module(path: str | Path, device: torch.device | str = "cpu") -> Any:
+    """Rebuild the `VOModule` of a checkpoint from the checkpoint alone.
+
+    The network is built from the config stored in the checkpoint, its weights are checked
+    key by key against that network, then loaded. The encoder's ``pretrained`` file is not
+    read: the checkpoint's weights replace it, and the file need not exist where the
+    checkpoint is evaluated.
+
+    Args:
+        path: the checkpoint.
+        device: where to put the module.
+
+    Returns:
+        The module in eval mode; ``module.cfg`` is the stored config.
+
+    Raises:
+        CheckpointError: see `read_checkpoint`, `check_state_dict`; or a stored config that
+            does not build a network.
+    """
+    checkpoint = read_checkpoint(path)
+    cfg = stored_config(path, checkpoint)
+    encoder = cfg["model"].get("encoder")
+    if isinstance(encoder, dict) and encoder.get("pretrained") is not None:
+        log.info(
+            "%s: not reading encoder.pretrained=%s (weights come from the checkpoint)",
+            path,
+            encoder["pretrained"],
+        )
+        encoder["pretrained"] = None
+    try:
+        module = VOModule(cfg)
+    except ConfigError as err:
+        raise CheckpointError(path, f"its stored config does not build a network: {err}") from err
+    check_state_dict(path, checkpoint["state_dict"], module.state_dict())
+    module.load_state_dict(checkpoint["state_dict"])
+    return module.to(device).eval()

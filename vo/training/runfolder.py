@@ -10,7 +10,7 @@ Hydra creates the run folder (``hydra.run.dir``) and opens its log (``train.log`
   it wrote are removed or restored, its log lines move to
   ``<paths.output_root>/<task_name>/failed/<run folder name>.log``, and a folder that held
   nothing before (the usual timestamped one) is removed (`RunFolder.failed_start`). A job
-  of a multirun keeps its folder (``vo.collect`` names the jobs that failed).
+  of a multirun keeps its folder (``vo.results.collect`` names the jobs that failed).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ class RunFolder:
         log_name: the file name of the job's log in it (``<hydra.job.name>.log``).
         failed_dir: where the logs of failed starts go.
         removable: whether a failed start may remove the folder when it held nothing
-            before (single runs; a multirun job's folder stays for ``vo.collect``).
+            before (single runs; a multirun job's folder stays for ``vo.results.collect``).
         primary: this is the process that owns the folder. The other processes of a
             multi-process training (Lightning starts them, into the same folder, once the
             first has written its files) neither claim, write nor undo anything.

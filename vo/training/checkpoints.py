@@ -20,7 +20,7 @@ from typing import Any
 
 import torch
 
-from vo.errors import ConfigError, DataError
+from vo.errors import DataError
 
 log = logging.getLogger(__name__)
 
@@ -258,43 +258,3 @@ def stored_config(path: str | Path, checkpoint: Mapping[str, Any]) -> dict[str, 
             path, f"hyper_parameters.cfg has {got}; expected a run config with model, loss, data"
         )
     return copy.deepcopy(dict(cfg))
-
-
-def load_module(path: str | Path, device: torch.device | str = "cpu") -> Any:
-    """Rebuild the `vo.module.VOModule` of a checkpoint from the checkpoint alone.
-
-    The network is built from the config stored in the checkpoint, its weights are checked
-    key by key against that network, then loaded. The encoder's ``pretrained`` file is not
-    read: the checkpoint's weights replace it, and the file need not exist where the
-    checkpoint is evaluated.
-
-    Args:
-        path: the checkpoint.
-        device: where to put the module.
-
-    Returns:
-        The module in eval mode; ``module.cfg`` is the stored config.
-
-    Raises:
-        CheckpointError: see `read_checkpoint`, `check_state_dict`; or a stored config that
-            does not build a network.
-    """
-    from vo.module import VOModule  # imports Lightning; only needed here
-
-    checkpoint = read_checkpoint(path)
-    cfg = stored_config(path, checkpoint)
-    encoder = cfg["model"].get("encoder")
-    if isinstance(encoder, dict) and encoder.get("pretrained") is not None:
-        log.info(
-            "%s: not reading encoder.pretrained=%s (weights come from the checkpoint)",
-            path,
-            encoder["pretrained"],
-        )
-        encoder["pretrained"] = None
-    try:
-        module = VOModule(cfg)
-    except ConfigError as err:
-        raise CheckpointError(path, f"its stored config does not build a network: {err}") from err
-    check_state_dict(path, checkpoint["state_dict"], module.state_dict())
-    module.load_state_dict(checkpoint["state_dict"])
-    return module.to(device).eval()

@@ -1,7 +1,7 @@
 """Confidence intervals over seeds: Student-t intervals and paired differences of columns.
 
-When `vo.collect` merges runs that differ only in their seeds (``--mean-over seed``), each
-column stands for several runs. On each run's value of a `vo.runs.table_rows` row (by
+When `vo.results.collect` merges runs that differ only in their seeds (``--mean-over seed``), each
+column stands for several runs. On each run's value of a `vo.results.runs.table_rows` row (by
 default the pooled one, `SUMMARY_ROW`):
 
 - `group_interval`: a column's mean with its Student-t interval
@@ -14,8 +14,8 @@ default the pooled one, `SUMMARY_ROW`):
 - `seed_stats` gathers them for every column (`SeedStats`), with the warnings about the
   seeds left out of the pairing.
 
-`vo.report` renders them (the ``95% CI`` section and columns), `vo.plots.ci_plot` draws
-them.
+`vo.results.tables` renders them (the ``95% CI`` section and columns), `vo.results.plots.ci_plot`
+draws them.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from typing import Any
 from scipy import stats as scipy_stats
 
 from vo.errors import ConfigError
-from vo.runs import SUMMARY_ROW, Run, finite_values, override_key, table_rows
+from vo.results.runs import SUMMARY_ROW, Run, finite_values, override_key, table_rows
 
 CONFIDENCE = 0.95
 """Confidence level of the intervals over seeds."""

@@ -1,8 +1,8 @@
 """Scoring an estimate against ground truth: one sequence, and pooled over sequences.
 
-The one definition of what validation (`vo.module.VOModule`, through
+The one definition of what validation (`vo.training.module.VOModule`, through
 `vo.metrics.torchmetrics.ScoreMetric` for the reduction over processes), ``python -m vo.eval``
-and `vo.collect` report:
+and `vo.results.collect` report:
 
 - `score_sequence`: one sequence's KITTI drift (devkit), ATE (after an alignment), 1-frame
   RPE and, with frame times, the translational RPE per second over pairs ``rpe_seconds``
@@ -29,7 +29,6 @@ import numpy as np
 
 from vo.errors import VOError
 from vo.metrics import (
-    DEVKIT_LENGTHS,
     AteResult,
     DriftSegments,
     ErrorStats,
@@ -40,17 +39,15 @@ from vo.metrics import (
     error_stats,
     kitti_drift,
     rpe,
-    summarise_drift,
     trajectory_distances,
 )
+from vo.metrics.kitti import pool_drift
 
 if TYPE_CHECKING:  # the data module imports Lightning
     from vo.data.datamodule import VODataModule
 
 POOLED = "all"
 """The key of the pooled record (every segment and frame of every sequence)."""
-
-_SEGMENT_FIELDS = ("first", "last", "length", "speed", "t_err", "r_err")
 
 
 @dataclass(frozen=True)
@@ -153,44 +150,6 @@ def score_sequence(
     )
 
 
-def pool_drift(
-    parts: Sequence[DriftSegments],
-    positions: Sequence[int] | np.ndarray | None = None,
-    lengths: Sequence[float] = DEVKIT_LENGTHS,
-) -> KittiDrift:
-    """The devkit drift over the segments of several sequences.
-
-    The devkit sums the float32 segment errors in order: sequence, first frame, length.
-    The segments are pooled in that order, with each segment's sequence given by
-    ``positions``; segments with equal keys are ordered by their errors, so the result
-    never depends on the order of ``parts`` (or of the processes that computed them).
-
-    Args:
-        parts: the segments of each sequence (`vo.metrics.segment_errors`), or one
-            `DriftSegments` holding the segments of many.
-        positions: per part, its sequence's position in the evaluation; or, with one part,
-            ``(S,)`` a position per segment. Default: the parts' order.
-        lengths: the segment lengths (m), for the per-length bins.
-    """
-    if not parts:
-        raise ValueError("no segments to pool (expected at least one sequence)")
-    cols = {f: np.concatenate([getattr(p, f) for p in parts]) for f in _SEGMENT_FIELDS}
-    if positions is None:
-        positions = range(len(parts))
-    positions = np.asarray(positions, dtype=np.int64)
-    if positions.shape[0] == len(parts):
-        seq = np.repeat(positions, [len(p.first) for p in parts])
-    elif len(parts) == 1 and positions.shape[0] == len(cols["first"]):
-        seq = positions
-    else:
-        raise ValueError(
-            f"{positions.shape[0]} positions for {len(parts)} parts of "
-            f"{len(cols['first'])} segments; expected one per part or per segment"
-        )
-    order = np.lexsort((cols["r_err"], cols["t_err"], cols["length"], cols["first"], seq))
-    return summarise_drift(DriftSegments(**{f: v[order] for f, v in cols.items()}), lengths)
-
-
 def pool(
     segments: Sequence[DriftSegments],
     positions: Sequence[int] | np.ndarray | None,
@@ -279,7 +238,7 @@ def summary_row(
     model: SequenceScore | PooledScore, baseline: SequenceScore | PooledScore | None
 ) -> dict[str, float | None]:
     """``{t_rel, r_rel, ate[, rpe_trans]}`` of the model and the same under ``baseline_``
-    (``None`` without a baseline): `vo.report.summary_table`'s row and a row of the
+    (``None`` without a baseline): `vo.evaluation.tables.summary_table`'s row and a row of the
     ``results.json`` training writes. NaN where there is no value (no 100 m segment)."""
     values: dict[str, float | None] = dict(_row_values(model))
     base = None if baseline is None else _row_values(baseline)
@@ -369,7 +328,8 @@ class EvaluationSummary:
         return out
 
     def rows(self) -> dict[str, dict[str, float | None]]:
-        """`summary_row` per sequence and under `POOLED`: `vo.report.summary_table`'s input."""
+        """`summary_row` per sequence and under `POOLED`: `vo.evaluation.tables.summary_table`'s
+        input."""
         base = self.baselines
         out = {
             n: summary_row(s, None if base is None else base[n]) for n, s in self.sequences.items()

@@ -3,7 +3,7 @@
     vo-make-synthetic --out DIR --layout kitti|tum --sequences N --frames M --seed S \\
         [--height H --width W]
 
-(``python -m vo.make_synthetic`` and ``python tools/make_synthetic.py`` are the same command.)
+(``python -m vo.data.synthetic.cli`` and ``python tools/make_synthetic.py`` are the same command.)
 
 Street scenes with car motion for ``kitti``, rooms with hand-held motion for ``tum`` (see
 `vo.data.synthetic`). The folder must be new or empty. Prints each sequence as it is

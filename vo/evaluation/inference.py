@@ -1,8 +1,8 @@
 """Running a network over whole sequences: the estimates ``vo.eval`` scores and writes.
 
 A sequence runs in evaluation windows of ``T`` frames that overlap by one frame, chained
-into one trajectory (`windowed_trajectory`, `vo.trajectory.chain_windows`), or frame by
-frame through `vo.streaming.StreamingVO` (`streamed_trajectory`); `estimate_sequence`
+into one trajectory (`windowed_trajectory`, `vo.geometry.trajectory.chain_windows`), or frame by
+frame through `vo.evaluation.streaming.StreamingVO` (`streamed_trajectory`); `estimate_sequence`
 chooses and checks that every frame was placed.
 """
 
@@ -21,10 +21,26 @@ from vo.data.images import normalise, to_unit
 from vo.data.sequence import ImageSequence
 from vo.data.windows import WindowDataset
 from vo.errors import ConfigError
-from vo.models.network import BeyondTrackingNet
-from vo.module import window_poses
-from vo.streaming import StreamingVO
-from vo.trajectory import chain_windows
+from vo.evaluation.streaming import StreamingVO
+from vo.geometry.lie import vec_to_pose
+from vo.geometry.trajectory import chain_windows
+from vo.models.network import BeyondTrackingNet, NetworkOutput
+
+
+def window_poses(output: NetworkOutput) -> torch.Tensor:
+    """Absolute window poses with the first frame's identity prepended.
+
+    Args:
+        output: network output whose ``abs`` is ``(B, T-1, 6)``.
+
+    Returns:
+        ``(B, T, 4, 4)`` float64 camera-to-window-start poses.
+    """
+    # In float64: under bf16 autocast the vectors are bf16, and rotations built in bf16 are
+    # orthonormal only to about 1e-3 (the pose files' readers refuse that).
+    poses = vec_to_pose(output.abs.double())
+    eye = torch.eye(4, dtype=poses.dtype, device=poses.device).expand(poses.shape[0], 1, 4, 4)
+    return torch.cat([eye, poses], dim=1)
 
 
 def resolve_device(name: str) -> torch.device:

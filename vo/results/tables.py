@@ -1,8 +1,8 @@
-"""The tables of a multirun (`vo.collect`): one column per run, a section of intervals.
+"""The tables of a multirun (`vo.results.collect`): one column per run, a section of intervals.
 
-- `runs_markdown`: one Markdown table per metric (rows: `vo.runs.table_rows`; a merged
+- `runs_markdown`: one Markdown table per metric (rows: `vo.results.runs.table_rows`; a merged
   column's cells ``mean ± sd``; the constant-velocity baseline last), followed with
-  `vo.seedstats.SeedStats` by `intervals_markdown`: each column's mean with its 95% CI and,
+  `vo.results.seedstats.SeedStats` by `intervals_markdown`: each column's mean with its 95% CI and,
   per column and metric, its paired difference to the reference in words
   (`difference_sentence`);
 - `runs_csv`: the same numbers in full precision, one row per (metric, sequence), with the
@@ -17,7 +17,7 @@ import io
 import math
 from collections.abc import Iterable, Sequence
 
-from vo.runs import (
+from vo.results.runs import (
     SUMMARY_ROW,
     Run,
     baseline_column,
@@ -25,7 +25,7 @@ from vo.runs import (
     table_rows,
     table_spread,
 )
-from vo.seedstats import Comparison, Interval, SeedStats, column_runs, group_interval
+from vo.results.seedstats import Comparison, Interval, SeedStats, column_runs, group_interval
 
 UNITS = {"t_rel": "t_rel points", "r_rel": "deg/100 m", "ate": "m", "rpe_trans": "m/s"}
 """Units of a difference of each metric, in the ``95% CI`` sentences."""
@@ -152,7 +152,7 @@ def runs_markdown(runs: list[Run], stats: SeedStats | None = None) -> str:
     """One Markdown table per metric; columns are the runs' labels (then the baseline).
 
     A merged run's cells are ``mean ± sd`` and its header gives its number of runs. With
-    ``stats`` (`vo.seedstats.seed_stats`) the confidence-interval section follows
+    ``stats`` (`vo.results.seedstats.seed_stats`) the confidence-interval section follows
     (`intervals_markdown`).
     """
     out = io.StringIO()
@@ -182,12 +182,12 @@ def _interval_cells(interval: Interval | None) -> list[float | int | None]:
 def runs_csv(runs: list[Run], stats: SeedStats | None = None) -> str:
     """The tables as CSV: ``metric, sequence, <one column per run>[, baseline]``.
 
-    A merged run's column is followed by ``<label> sd`` (`vo.runs.table_spread`). With
-    ``stats`` (`vo.seedstats.seed_stats`) the columns ``<label> n``, ``<label> ci95 low``,
+    A merged run's column is followed by ``<label> sd`` (`vo.results.runs.table_spread`). With
+    ``stats`` (`vo.results.seedstats.seed_stats`) the columns ``<label> n``, ``<label> ci95 low``,
     ``<label> ci95 high`` of every run, then for every run with a reference
     ``<label> - <reference label>`` (the mean paired difference) and its ``n``,
     ``ci95 low``, ``ci95 high``, then the relative difference in percent
-    (`vo.seedstats.Comparison.relative`) as ``<label> - <reference label> %`` and its
+    (`vo.results.seedstats.Comparison.relative`) as ``<label> - <reference label> %`` and its
     ``ci95 low``, ``ci95 high`` follow, for every row. Values are written in full
     precision; empty where a metric is undefined.
     """

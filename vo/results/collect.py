@@ -26,7 +26,7 @@ Several multiruns of one suite with different seeds merge this way, e.g.
 ``python tools/collect_results.py <suite seed 42> <suite seed 43> --mean-over seed``.
 
 When a column merges two runs or more, the tables are followed by 95% confidence intervals
-over the seeds (`vo.seedstats`), on each run's pooled value (``all (pooled)``):
+over the seeds (`vo.results.seedstats`), on each run's pooled value (``all (pooled)``):
 
 - per column, the mean with its Student-t interval ``mean ± t_{0.975, n-1} sd / sqrt(n)``;
 - per column, the paired difference to the reference column (``--reference KEY=VALUE``,
@@ -49,9 +49,9 @@ run's ``results.json`` holds it (TUM-layout results, as the paper's Table 3).
 A job folder of a multirun without ``results.json`` (a failed job, or ``report=false``) is
 named on stderr, never silently dropped.
 
-This module finds, reads, merges and labels the runs (`vo.runs.Run`) and writes the files;
-the rows of the tables come from `vo.runs`, the intervals over seeds from `vo.seedstats`,
-the tables from `vo.report.multirun` and the figures from `vo.plots`.
+This module finds, reads, merges and labels the runs (`vo.results.runs.Run`) and writes the files;
+the rows of the tables come from `vo.results.runs`, the intervals over seeds from
+`vo.results.seedstats`, the tables from `vo.results.tables` and the figures from `vo.results.plots`.
 """
 
 from __future__ import annotations
@@ -67,11 +67,12 @@ from typing import Any
 import yaml
 
 from vo.errors import DataError, VOError, report_error
+from vo.evaluation.figures import save_figure
 from vo.files import atomic_write_text
-from vo.plots import CI_PLOT, ci_plot, error_plot, error_plot_name, save_figure
-from vo.report import runs_csv, runs_markdown
-from vo.runs import Run, finite_values, natural_key, override_key, sequences
-from vo.seedstats import DEFAULT_REFERENCE, SeedStats, seed_stats
+from vo.results.plots import CI_PLOT, ci_plot, error_plot, error_plot_name
+from vo.results.runs import Run, finite_values, natural_key, override_key, sequences
+from vo.results.seedstats import DEFAULT_REFERENCE, SeedStats, seed_stats
+from vo.results.tables import runs_csv, runs_markdown
 
 
 def _read_yaml(path: Path) -> Any:
@@ -133,7 +134,7 @@ def merge_runs(runs: list[Run], keys: Sequence[str]) -> list[Run]:
     stays that run. A larger group becomes one `Run` whose overrides are the group's
     other overrides, whose results are, per sequence and metric, the mean over the
     members that have a finite value, and whose ``members`` are the group's runs (their
-    spread: `vo.runs.table_spread`).
+    spread: `vo.results.runs.table_spread`).
 
     Without ``keys`` the runs are returned as they are (runs with equal overrides from
     different folders stay apart).
@@ -163,8 +164,9 @@ def merge_runs(runs: list[Run], keys: Sequence[str]) -> list[Run]:
 def label_runs(runs: list[Run]) -> None:
     """Name each run by the overrides that differ between the runs (its folder otherwise).
 
-    A run tagged ``scratch`` (`vo.callbacks.run_tags`: ``model.encoder.pretrained=scratch``)
-    says so in its label, so a table never passes it off as a pretrained run.
+    A run tagged ``scratch`` (`vo.training.callbacks.run_tags`:
+    ``model.encoder.pretrained=scratch``) says so in its label, so a table never passes it off as a
+    pretrained run.
     """
     common = set.intersection(*(set(r.overrides) for r in runs))
     for run in runs:

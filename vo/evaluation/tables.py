@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from vo.scoring import POOLED, sequence_mean
+from vo.evaluation.scoring import POOLED, sequence_mean
 
 MISSING = "–"
 """Cell text for a result that was not computed."""
@@ -231,7 +231,8 @@ def tum_display_name(name: str) -> str:
 
 
 PER_SECOND = "rpe_trans_per_second_rmse"
-"""The ``metrics.json`` key of the translational RPE per second (m/s), `vo.scoring.numbers`."""
+"""The ``metrics.json`` key of the translational RPE per second (m/s),
+`vo.evaluation.scoring.numbers`."""
 
 
 def results_table(
@@ -240,7 +241,7 @@ def results_table(
     """Table 1 (``dataset_format="kitti"``) or Table 3 (``"tum"``) of per-sequence scores.
 
     Args:
-        per_seq: ``{sequence: numbers}`` as `vo.scoring.numbers` gives them (``t_rel``,
+        per_seq: ``{sequence: numbers}`` as `vo.evaluation.scoring.numbers` gives them (``t_rel``,
             ``r_rel``, ``ate_rmse``, ``frames``, and `PER_SECOND` when scored).
         dataset_format: the dataset's trajectory format (``kitti`` or ``tum``).
         label: the row (Table 1) or column (Table 3) name of the method.

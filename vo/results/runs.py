@@ -1,9 +1,9 @@
-"""Training runs as the columns of `vo.collect`'s tables, and the numbers of their rows.
+"""Training runs as the columns of `vo.results.collect`'s tables, and the numbers of their rows.
 
 A `Run` is one run folder of ``python -m vo.train`` (or several merged over seeds by
-`vo.collect.merge_runs`). This module holds what the layers above `vo.collect` share:
-`vo.seedstats` (intervals over a column's runs), `vo.report` (the tables) and `vo.plots`
-(the figures) read the same rows here:
+`vo.results.collect.merge_runs`). This module holds what the layers above `vo.results.collect`
+share: `vo.results.seedstats` (intervals over a column's runs), `vo.results.tables` (the tables)
+and `vo.results.plots` (the figures) read the same rows here:
 
 - `table_rows`: per metric, one row per validation sequence, their mean and the devkit's
   pooled value (`SUMMARY_ROW`), one value per run;
@@ -11,7 +11,7 @@ A `Run` is one run folder of ``python -m vo.train`` (or several merged over seed
 - `baseline_column`: the constant-velocity baseline's values, when the runs agree on it;
 - `metrics_of`: the metrics tabulated (`METRICS`, and `OPTIONAL_METRICS` where present).
 
-Reading, merging and labelling runs is `vo.collect`'s.
+Reading, merging and labelling runs is `vo.results.collect`'s.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vo.scoring import POOLED, sequence_mean
+from vo.evaluation.scoring import POOLED, sequence_mean
 
 METRICS = {"t_rel": "t_rel (%)", "r_rel": "r_rel (deg/100 m)", "ate": "ATE (m)"}
 """Metrics of the tables: key in ``results.json`` -> title."""
@@ -46,8 +46,8 @@ class Run:
         overrides: its Hydra command-line overrides (``.hydra/overrides.yaml``).
         results: ``results.json``: ``{sequence or "all": {metric: value or None}}``.
         config: the resolved run config (``config.yaml``), empty when absent.
-        label: the column name, set by `vo.collect.label_runs`.
-        members: the runs a merged run averages (`vo.collect.merge_runs`); empty for a
+        label: the column name, set by `vo.results.collect.label_runs`.
+        members: the runs a merged run averages (`vo.results.collect.merge_runs`); empty for a
             single run, whose path, config and trajectories are its own (a merged run has
             its first member's).
     """

@@ -1,7 +1,8 @@
 """Trajectories: poses with timestamps, chaining evaluation windows into one, and matching
 two timestamp lists.
 
-`Trajectory` is what the pose-file readers (`vo.posefile`) return and what the metrics take.
+`Trajectory` is what the pose-file readers (`vo.geometry.posefile`) return and what the metrics
+take.
 
 Chaining (`chain_windows`): evaluation windows overlap by one frame (docs/ARCHITECTURE.md,
 "Data sample"): each window gives the poses of its frames in its own first frame, and that
@@ -88,7 +89,7 @@ def chain_windows(
         if not np.allclose(poses[0], np.eye(4), rtol=0.0, atol=IDENTITY_ATOL):
             raise ValueError(
                 f"window {number}: its first pose is not the identity; expected poses "
-                "in the window's first frame (vo.module.window_poses)"
+                "in the window's first frame (vo.training.module.window_poses)"
             )
         first = int(frame_idx[0])
         if not placed:

@@ -13,12 +13,12 @@ from typing import Any
 
 import numpy as np
 
+from vo.evaluation.figures import plot_trajectory, save_drift_plots, save_figure
+from vo.evaluation.scoring import SequenceScore, numbers, score_sequence
+from vo.evaluation.tables import sequence_line
+from vo.geometry.posefile import write_trajectory
+from vo.geometry.trajectory import Trajectory
 from vo.metrics import KittiDrift
-from vo.plots import plot_trajectory, save_drift_plots, save_figure
-from vo.posefile import write_trajectory
-from vo.report import sequence_line
-from vo.scoring import SequenceScore, numbers, score_sequence
-from vo.trajectory import Trajectory
 
 log = logging.getLogger("vo.eval")
 
@@ -47,7 +47,7 @@ def write_scored(
     plots: bool,
     rpe_seconds: float | None = None,
 ) -> tuple[dict[str, Any], SequenceScore]:
-    """Score one sequence (`vo.scoring.score_sequence`) and write its files and plots.
+    """Score one sequence (`vo.evaluation.scoring.score_sequence`) and write its files and plots.
 
     Args:
         run_dir: the evaluation's folder.
@@ -57,7 +57,7 @@ def write_scored(
         rpe_seconds: also score the RPE per second over pairs this far apart (None: not).
 
     Returns:
-        The sequence's ``metrics.json`` entry (`vo.scoring.numbers`, with ``drift_plots``
+        The sequence's ``metrics.json`` entry (`vo.evaluation.scoring.numbers`, with ``drift_plots``
         when plotted) and its score, for pooling.
     """
     write_trajectory(run_dir / f"trajectories/{name}.txt", fmt, Trajectory(est, stamps))
