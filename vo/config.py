@@ -361,6 +361,7 @@ FIELDS: tuple[Field, ...] = (
     _data("seed", int, None, "the generator's seed", optional=True),
     _data("render_height", int, 1, "pixels", optional=True),
     _data("render_width", int, 1, "pixels", optional=True),
+    Field("data.hard.rate", float, 0, 1, why="the fraction of hard frames", optional=True),
     # data, TUM association
     _data("offset", float, None, "seconds added to ground-truth stamps", optional=True),
     _data("max_difference", float, 0, "seconds", low_open=True, optional=True),

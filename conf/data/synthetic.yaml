@@ -24,6 +24,13 @@ seed: 0
 render_height: ${.height}
 # Rendered image width in pixels.
 render_width: ${.width}
+# Hard frames (vo.data.synthetic.hard), recorded per sequence in hard_frames.txt. With a
+# rate above 0 the dataset is generated beside root, in <root>_hard<rate>[-<kinds>].
+hard:
+  # Fraction of each sequence's frames that are hard, in [0, 1] (0: none, today's files).
+  rate: 0.0
+  # Kinds drawn from, equally likely: occlusion, blur, exposure, textureless, drop.
+  kinds: [occlusion, blur, exposure, textureless, drop]
 # The last held_out generated sequences are validated and tested on; the rest train.
 held_out: 2
 # Splits: null takes them from held_out (names follow data.sequences).

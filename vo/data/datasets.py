@@ -10,7 +10,9 @@ factory, since it generates the data set (once) before a loader reads it.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from vo.data.kitti import KittiSource
 from vo.data.sequence import ImageSequence
@@ -65,15 +67,25 @@ def synthetic(
     render_height: int,
     render_width: int,
     held_out: int,
+    hard: Mapping[str, Any] | None = None,
 ) -> SyntheticSource:
     """Generate (once) and read a synthetic dataset; see `vo.data.synthetic`.
 
-    ``root`` is the generated dataset's own folder: one folder per set of parameters.
+    ``root`` is the generated dataset's own folder: one folder per set of parameters. With
+    hard frames (``hard``: ``rate`` > 0 and ``kinds``, `vo.data.synthetic.hard`) the dataset
+    is generated beside it instead, in ``<root>_hard<rate>[-<kinds>]``, so the clean one keeps
+    its folder. A data config without ``hard`` (an older checkpoint's) means none.
     """
     # Imported here: the renderer is only needed when this plugin is used.
     from vo.data.synthetic import ensure_dataset
+    from vo.data.synthetic.hard import HardSettings
 
-    path = ensure_dataset(Path(root), layout, sequences, frames, seed, render_height, render_width)
+    settings = HardSettings.from_config(hard)
+    path = Path(root)
+    path = path.with_name(path.name + settings.folder_suffix())
+    path = ensure_dataset(
+        path, layout, sequences, frames, seed, render_height, render_width, hard=settings
+    )
     if layout == "kitti":
         return SyntheticSource(KittiSource(path, camera="image_2"), held_out)
     return SyntheticSource(TumSource(path), held_out)

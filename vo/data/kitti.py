@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vo.data.hardframes import find_hard_frames
 from vo.data.images import probe_image
 from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
@@ -120,7 +121,8 @@ class KittiSource:
         """Read sequence ``name``: frames, intrinsics of the camera, stamps and poses.
 
         ``times.txt`` is optional (10 Hz assumed, with a warning). Without ``poses/<XX>.txt``
-        the sequence loads only when ``require_poses`` is false (inference).
+        the sequence loads only when ``require_poses`` is false (inference). A
+        ``hard_frames.txt`` (`vo.data.hardframes`) gives the hard frames when present.
         """
         seq_dir = self.root / "sequences" / name
         if not seq_dir.is_dir():
@@ -166,4 +168,5 @@ class KittiSource:
             intrinsics=calib[key][:, :3].copy(),
             image_size=size,
             grey=grey,
+            hard=find_hard_frames(seq_dir, len(frames)),
         )

@@ -8,6 +8,8 @@ from typing import Protocol
 
 import numpy as np
 
+from vo.data.hardframes import HardFrames
+
 SPLITS = ("train", "val", "test")
 """The data splits; each has its list of sequence names in the data config."""
 
@@ -30,6 +32,9 @@ class ImageSequence:
         dropped: listed frames left out for lack of a ground-truth pose (TUM association).
         video: the video file the frames are decoded from, in order (`vo.data.video`), or
             ``None``; a video sequence has no frame files (``frames`` is empty).
+        hard: the frames recorded as hard (`vo.data.hardframes`: kind code and severity of
+            each of the ``N`` frames), or ``None`` where the sequence records none (no
+            ``hard_frames.txt``: real data).
     """
 
     name: str
@@ -42,6 +47,7 @@ class ImageSequence:
     grey: bool
     dropped: int = 0
     video: Path | None = None
+    hard: HardFrames | None = None
 
     def __len__(self) -> int:
         return len(self.stamps)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vo.data.hardframes import find_hard_frames
 from vo.data.images import probe_image
 from vo.data.sequence import ImageSequence
 from vo.errors import ConfigError, DataError
@@ -169,7 +170,11 @@ class TumSource:
         return self.intrinsics[camera]
 
     def load(self, name: str, require_poses: bool = True) -> ImageSequence:
-        """Read sequence ``name``; with ground truth, only associated frames are kept."""
+        """Read sequence ``name``; with ground truth, only associated frames are kept.
+
+        A ``hard_frames.txt`` (`vo.data.hardframes`, rows indexed by ``rgb.txt`` line) gives
+        the hard frames when present, carried over to the associated frames.
+        """
         seq_dir = self.root / name
         rgb_path = seq_dir / "rgb.txt"
         if not rgb_path.is_file():
@@ -181,6 +186,7 @@ class TumSource:
         gt_path = seq_dir / "groundtruth.txt"
         poses = None
         dropped = 0
+        hard = find_hard_frames(seq_dir, len(files))
         if gt_path.is_file():
             truth = read_tum_trajectory(gt_path)
             assert truth.stamps is not None
@@ -204,6 +210,7 @@ class TumSource:
             files = [files[i] for i in pairs[:, 0]]
             stamps = stamps[pairs[:, 0]]
             poses = truth.poses[pairs[:, 1]]
+            hard = None if hard is None else hard.select(pairs[:, 0])
         elif require_poses:
             raise DataError(
                 gt_path,
@@ -220,4 +227,5 @@ class TumSource:
             image_size=size,
             grey=grey,
             dropped=dropped,
+            hard=hard,
         )

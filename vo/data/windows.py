@@ -308,6 +308,11 @@ class WindowDataset(Dataset):
             "frame_idx": torch.from_numpy(idx),
             "intrinsics": self.intrinsics[seq_i],
             "reversed": reverse,
+            # Kind codes of the hard frames (vo.data.hardframes; 0 clean, and all 0 for a
+            # sequence that records none), so scores can be split by hard and clean steps.
+            "hard": torch.from_numpy(
+                seq.hard.kind[idx] if seq.hard is not None else np.zeros(len(idx), np.int64)
+            ),
         }
         if seq.poses is not None:
             sample["poses"] = torch.from_numpy(relative_to_first(seq.poses[idx])).float()

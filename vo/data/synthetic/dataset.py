@@ -9,7 +9,9 @@ The same ``seed`` gives byte-identical files (with the same numpy, OpenCV and zl
 sequences of one dataset differ (each has its own random streams), and a sequence does not
 depend on how many others are generated with it or in which process. `ensure_dataset`
 generates a dataset once and reuses it; a ``synthetic_manifest.json`` in the dataset's root
-records the parameters it was generated with.
+records the parameters it was generated with. With ``hard`` (`vo.data.synthetic.hard`) a
+fraction of the frames is hard, each sequence recording them in ``hard_frames.txt``; without
+it the files are byte-identical to those of a generator without hard frames.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from vo.data.synthetic.hard import HardPlan, HardSettings, hard_stream, plan_hard
 from vo.data.synthetic.layouts import (
     KITTI_RATE,
     LAYOUTS,
@@ -63,10 +66,20 @@ PARALLEL_MIN_FRAMES = 300
 
 
 def manifest(
-    layout: str, sequences: int, frames: int, seed: int, height: int, width: int
+    layout: str,
+    sequences: int,
+    frames: int,
+    seed: int,
+    height: int,
+    width: int,
+    hard: HardSettings | None = None,
 ) -> dict[str, Any]:
-    """The manifest a dataset generated with these parameters carries."""
-    return {
+    """The manifest a dataset generated with these parameters carries.
+
+    A dataset with hard frames records their settings under ``hard``; one without has no
+    such entry (as before hard frames existed, so that such datasets stay valid caches).
+    """
+    meta = {
         "generator": "vo.data.synthetic",
         "version": GENERATOR_VERSION,
         "layout": layout,
@@ -76,6 +89,9 @@ def manifest(
         "height": height,
         "width": width,
     }
+    if hard is not None and hard.active:
+        meta["hard"] = hard.manifest()
+    return meta
 
 
 def generate(
@@ -88,6 +104,7 @@ def generate(
     width: int = 384,
     *,
     workers: int | None = None,
+    hard: HardSettings | None = None,
 ) -> Path:
     """Render and write a synthetic dataset.
 
@@ -102,6 +119,7 @@ def generate(
         workers: processes rendering sequences in parallel (at most one per sequence);
             default one per CPU, or one for fewer than `PARALLEL_MIN_FRAMES` frames in all.
             The output does not depend on it.
+        hard: the hard frames (`vo.data.synthetic.hard`); ``None`` or a zero rate for none.
 
     Returns:
         ``out``.
@@ -117,7 +135,10 @@ def generate(
         )
     out.mkdir(parents=True, exist_ok=True)
     names = sequence_names(layout, sequences)
-    jobs = [(out, layout, i, name, frames, seed, height, width) for i, name in enumerate(names)]
+    hard = hard if hard is not None and hard.active else None
+    jobs = [
+        (out, layout, i, name, frames, seed, height, width, hard) for i, name in enumerate(names)
+    ]
     if workers is None:
         # Starting a worker costs about a second: worth it for real datasets only.
         workers = 1 if sequences * frames < PARALLEL_MIN_FRAMES else os.cpu_count() or 1
@@ -156,7 +177,7 @@ def generate(
                 seconds,
                 images / seconds,
             )
-    meta = manifest(layout, sequences, frames, seed, height, width)
+    meta = manifest(layout, sequences, frames, seed, height, width, hard)
     meta["names"] = names
     # Written last: a folder with a manifest holds a complete dataset.
     (out / MANIFEST).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
@@ -183,14 +204,16 @@ def _write_sequence(
     seed: int,
     height: int,
     width: int,
+    hard: HardSettings | None,
 ) -> tuple[str, int, float]:
     """Render and write sequence ``index``: ``(name, images written, seconds)``."""
     tic = time.perf_counter()
     scene, noise_rng = sequence_scene(layout, index, frames, seed, height, width)
+    plan = None if hard is None else sequence_hard_plan(layout, index, frames, seed, scene, hard)
     if layout == "kitti":
-        images = write_kitti_sequence(out, name, frames, scene, noise_rng)
+        images = write_kitti_sequence(out, name, frames, scene, noise_rng, plan)
     else:
-        images = write_tum_sequence(out, name, index, frames, scene, noise_rng)
+        images = write_tum_sequence(out, name, index, frames, scene, noise_rng, plan)
     return name, images, time.perf_counter() - tic
 
 
@@ -216,6 +239,20 @@ def sequence_scene(
     return scene, noise_rng
 
 
+def sequence_hard_plan(
+    layout: str, index: int, frames: int, seed: int, scene: Scene, hard: HardSettings
+) -> HardPlan:
+    """The hard images of sequence ``index`` (its scene ``scene``), as `generate` draws them.
+
+    They come from their own stream (`vo.data.synthetic.hard.hard_stream`), so the scene and
+    its motion do not depend on them. KITTI: images ``0 .. frames - 1``; TUM: ``0 .. frames``,
+    image 0 being the one without a pose; the first posed image and the last are clean.
+    """
+    rng = hard_stream(seed, LAYOUTS.index(layout), index)
+    images, first = (frames, 1) if layout == "kitti" else (frames + 1, 2)
+    return plan_hard(rng, hard, images, first, frames, scene.renderer.atlas.count)
+
+
 def ensure_dataset(
     root: Path,
     layout: str,
@@ -226,6 +263,7 @@ def ensure_dataset(
     width: int,
     *,
     workers: int | None = None,
+    hard: HardSettings | None = None,
 ) -> Path:
     """Generate a dataset into ``root`` on first use; reuse it afterwards.
 
@@ -236,21 +274,23 @@ def ensure_dataset(
 
     Args:
         root: the dataset folder.
-        layout, sequences, frames, seed, height, width, workers: as in `generate`.
+        layout, sequences, frames, seed, height, width, workers, hard: as in `generate`.
 
     Returns:
         ``root``.
 
     Raises:
         DataError: ``root`` exists but holds a dataset generated with other parameters, or
-            something that is not a generated dataset (it is never overwritten).
+            something that is not a generated dataset (it is never overwritten). A dataset
+            with hard frames is not reused for one without, nor the other way round.
     """
     _check_args(layout, sequences, frames, seed, height, width)
     root = Path(root)
-    wanted = manifest(layout, sequences, frames, seed, height, width)
+    # "hard": None matches a manifest without the entry (a clean dataset's) only.
+    wanted = {"hard": None, **manifest(layout, sequences, frames, seed, height, width, hard)}
 
     def write(tmp: Path) -> None:
-        generate(tmp, layout, sequences, frames, seed, height, width, workers=workers)
+        generate(tmp, layout, sequences, frames, seed, height, width, workers=workers, hard=hard)
 
     build_once(root, write)
     _check_manifest(root, wanted)

@@ -45,7 +45,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from vo.data.hardframes import HARD_FRAMES_FILE, format_hard_frames
 from vo.data.synthetic.geometry import PinholeCamera
+from vo.data.synthetic.hard import HardPlan, shoot
 from vo.data.synthetic.scene import Scene
 from vo.errors import ConfigError, DataError
 from vo.posefile import write_kitti_poses, write_tum_trajectory
@@ -133,33 +135,48 @@ def _projection_lines(camera: PinholeCamera) -> str:
 
 
 def write_kitti_sequence(
-    root: Path, name: str, frames: int, scene: Scene, noise_rng: np.random.Generator
+    root: Path,
+    name: str,
+    frames: int,
+    scene: Scene,
+    noise_rng: np.random.Generator,
+    hard: HardPlan | None = None,
 ) -> int:
     """Render and write KITTI sequence ``name`` of ``frames`` frames into ``root``.
 
     Args:
         root: the dataset folder (``sequences/`` and ``poses/`` are made in it).
         name: the sequence name (``"00"``, ...).
-        frames: images per camera, at `KITTI_RATE`.
+        frames: time steps at `KITTI_RATE` (images per camera, less any dropped ones).
         scene: its renderer and motion.
         noise_rng: the sensor noise.
+        hard: its hard frames (`vo.data.synthetic.hard`), recorded in ``hard_frames.txt``;
+            ``None`` for none (and no file).
 
     Returns:
-        The number of images per camera written (``frames``).
+        The number of images per camera written.
     """
     seq = root / "sequences" / name
     (seq / "image_0").mkdir(parents=True)
     (seq / "image_2").mkdir()
     times = np.arange(frames) / KITTI_RATE
     poses = scene.motion(times)
-    for i, pose in enumerate(poses):
-        rgb = scene.renderer.render(pose, noise_rng).image
+    kept: list[int] = []
+    rows: list[tuple[int, str, float]] = []
+    for step, rgb, row in shoot(scene, poses, times, hard or HardPlan(), noise_rng, 1 / KITTI_RATE):
+        i = len(kept)
         _write_png(seq / "image_2" / f"{i:06d}.png", rgb)
         _write_png(seq / "image_0" / f"{i:06d}.png", cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+        kept.append(step)
+        if row is not None:
+            rows.append((i, *row))
     (seq / "calib.txt").write_text(_projection_lines(scene.renderer.camera))
-    (seq / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times))
-    write_kitti_poses(root / "poses" / f"{name}.txt", _relative_to_first(poses))
-    return frames
+    (seq / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times[kept]))
+    write_kitti_poses(root / "poses" / f"{name}.txt", _relative_to_first(poses[kept]))
+    if hard is not None:
+        title = f"hard frames of KITTI sequence {name} (vo.data.synthetic, by image number)"
+        (seq / HARD_FRAMES_FILE).write_text(format_hard_frames(rows, title))
+    return len(kept)
 
 
 def tum_timing(frames: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -192,7 +209,13 @@ def tum_duration(frames: int) -> float:
 
 
 def write_tum_sequence(
-    root: Path, name: str, index: int, frames: int, scene: Scene, noise_rng: np.random.Generator
+    root: Path,
+    name: str,
+    index: int,
+    frames: int,
+    scene: Scene,
+    noise_rng: np.random.Generator,
+    hard: HardPlan | None = None,
 ) -> int:
     """Render and write TUM sequence ``name`` (number ``index``) of ``frames`` posed images.
 
@@ -200,27 +223,40 @@ def write_tum_sequence(
         root: the dataset folder (``<name>/`` is made in it).
         name: the sequence name (``"synthetic_room_00"``, ...).
         index: the sequence's number, which sets its stamps (`TUM_BASE_STAMP`).
-        frames: images with a pose (one more is written; see the module doc).
+        frames: images with a pose (one more is written, less any dropped ones; see the
+            module doc).
         scene: its renderer and motion.
         noise_rng: the clock jitter (drawn first, see `tum_timing`), then the sensor noise.
+        hard: its hard images (`vo.data.synthetic.hard`; image 0 is the one without a pose),
+            recorded in ``hard_frames.txt`` by ``rgb.txt`` line; ``None`` for none (no file).
 
     Returns:
-        The number of images written (``frames + 1``).
+        The number of images written (``frames + 1`` without dropped ones).
     """
     seq = root / name
     (seq / "rgb").mkdir(parents=True)
     gt_times, image_times, jitter = tum_timing(frames, noise_rng)
     base = TUM_BASE_STAMP + 1e5 * index
+    listed: list[str] = []
+    rows: list[tuple[int, str, float]] = []
+    poses = scene.motion(image_times)
+    interval = 1 / TUM_IMAGE_RATE
+    for step, rgb, row in shoot(scene, poses, image_times, hard or HardPlan(), noise_rng, interval):
+        stamp = f"{base + image_times[step] + jitter[step]:.6f}"
+        _write_png(seq / "rgb" / f"{stamp}.png", rgb)
+        if row is not None:
+            rows.append((len(listed), *row))
+        listed.append(f"{stamp} rgb/{stamp}.png")
     lines = [
         "# color images",
-        f"# file: '{name}' (vo.data.synthetic, {frames + 1} frames at {TUM_IMAGE_RATE:g} Hz)",
+        f"# file: '{name}' (vo.data.synthetic, {len(listed)} frames at {TUM_IMAGE_RATE:g} Hz)",
         "# timestamp filename",
+        *listed,
     ]
-    for pose, t, dt in zip(scene.motion(image_times), image_times, jitter, strict=True):
-        stamp = f"{base + t + dt:.6f}"
-        _write_png(seq / "rgb" / f"{stamp}.png", scene.renderer.render(pose, noise_rng).image)
-        lines.append(f"{stamp} rgb/{stamp}.png")
     (seq / "rgb.txt").write_text("\n".join(lines) + "\n")
+    if hard is not None:
+        title = f"hard frames of TUM sequence {name} (vo.data.synthetic, by rgb.txt line)"
+        (seq / HARD_FRAMES_FILE).write_text(format_hard_frames(rows, title))
     gt = seq / "groundtruth.txt"
     write_tum_trajectory(gt, base + gt_times, scene.motion(gt_times))
     header = (
@@ -235,4 +271,4 @@ def write_tum_sequence(
         "# width height fx fy cx cy\n"
         f"{k.width} {k.height} {k.fx:.6f} {k.fy:.6f} {k.cx:.6f} {k.cy:.6f}\n"
     )
-    return frames + 1
+    return len(listed)

@@ -14,6 +14,7 @@ at infinity, such as the sky).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -210,12 +211,42 @@ class Renderer:
                 rot, cam, band, depth[band], face[band], u[band], v[band], num, tables
             )
             if rng is not None and look.noise_sigma > 0:
-                noise = np.frombuffer(rng.bytes(colour.size), dtype=np.uint8)
-                colour += cv2.LUT(noise.reshape(-1, w), self._noise_table).reshape(colour.shape)
+                colour += self._band_noise(rng, colour.shape)
             np.clip(colour, 0, 255, out=colour)
             colour += 0.5
             out[:, band] = colour
         return cv2.merge(list(out))
+
+    def sensor_noise(self, rng: np.random.Generator) -> np.ndarray:
+        """The sensor noise ``render(pose, rng)`` would add: ``(H, W, 3)`` float32 grey levels.
+
+        It draws the same random bytes in the same order as `render`, so a frame composed
+        from noise-free renders (`vo.data.synthetic.hard`) takes a clean frame's place in
+        the noise stream and the frames after it stay as they would be.
+        """
+        h, w = self.camera.height, self.camera.width
+        if self.look.noise_sigma <= 0:
+            return np.zeros((h, w, 3), dtype=np.float32)
+        rows = max(1, SHADE_BAND_PIXELS // w)
+        bands = [self._band_noise(rng, (3, min(h, r0 + rows) - r0, w)) for r0 in range(0, h, rows)]
+        return np.ascontiguousarray(np.concatenate(bands, axis=1).transpose(1, 2, 0))
+
+    def _band_noise(self, rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+        """Gaussian noise ``shape`` ``(3, b, W)`` float32 of one band, from random bytes."""
+        noise = np.frombuffer(rng.bytes(int(np.prod(shape))), dtype=np.uint8)
+        return cv2.LUT(noise.reshape(-1, shape[-1]), self._noise_table).reshape(shape)
+
+    def with_look(self, look: Look) -> Renderer:
+        """This renderer with other haze (same faces, camera, vignetting and noise).
+
+        Shares the ray caster, so it costs nothing to make (`vo.data.synthetic.hard` fogs a
+        frame with it).
+        """
+        if (look.vignetting, look.noise_sigma) != (self.look.vignetting, self.look.noise_sigma):
+            raise ValueError("with_look: vignetting and noise_sigma are fixed at construction")
+        other = copy.copy(self)
+        other.look = look
+        return other
 
     def _shade_band(
         self,
