@@ -307,19 +307,19 @@ def shoot(
             image = renderer.render(pose, noise_rng).image
             row = None if shot is None else ("drop", 1 - 1 / (step - previous))
         else:
-            colour, severity = _compose(scene, shot, pose, float(time), interval)
-            image = _expose(colour + renderer.sensor_noise(noise_rng))
+            colour, severity = compose_shot(scene, shot, pose, float(time), interval)
+            image = expose(colour + renderer.sensor_noise(noise_rng))
             row = (shot.kind, severity)
         previous = step
         yield step, image, row
 
 
-def _expose(colour: np.ndarray) -> np.ndarray:
+def expose(colour: np.ndarray) -> np.ndarray:
     """Sensor values ``(H, W, 3)`` float32 to uint8, clipped and rounded as the renderer does."""
     return (np.clip(colour, 0, 255) + 0.5).astype(np.uint8)
 
 
-def _compose(
+def compose_shot(
     scene: Scene, shot: HardShot, pose: np.ndarray, time: float, interval: float
 ) -> tuple[np.ndarray, float]:
     """The noise-free hard image ``(H, W, 3)`` float32 of ``shot`` and its severity."""
