@@ -16,6 +16,8 @@ Modules, one concept each (from the files down to the pixels):
 - `scene`: `Scene`, a renderer plus a camera motion.
 - `materials`: the recipes of the scenes' texture tiles; `textures`: periodic noise, tile
   building blocks, the mip-mapped `TextureAtlas`.
+- `hard`: hard frames (occlusion, blur, exposure, textureless, drop) at ``data.hard.rate``,
+  recorded in ``hard_frames.txt`` (`vo.data.hardframes`); `hardstrip`: their picture.
 - `render`: `Renderer` (texture, light, haze, vignetting, noise) and `RenderedFrame`;
   `raycast`: its z-buffer pass; `geometry`: `PinholeCamera` and the planar `FaceSet`.
 """

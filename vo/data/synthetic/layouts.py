@@ -15,6 +15,7 @@ KITTI (``layout="kitti"``, street scenes, car motion, 10 Hz), sequences ``00``, 
     root/poses/<XX>.txt                      camera-to-world of frame i in frame 0
                                              (KITTI camera axes: x right, y down, z
                                              forward); the first row is the identity
+    root/sequences/<XX>/hard_frames.txt      with hard frames only (`vo.data.hardframes`)
 
 TUM (``layout="tum"``, rooms, hand-held motion), sequences ``synthetic_room_00``, ...::
 
@@ -24,6 +25,7 @@ TUM (``layout="tum"``, rooms, hand-held motion), sequences ``synthetic_room_00``
                                  (camera-to-world in the room frame, z up)
     root/<name>/camera.txt       the intrinsics (TUM has none of its own; loaders that
                                  know fr1/2/3 intrinsics from the name must read these)
+    root/<name>/hard_frames.txt  with hard frames only, rows by rgb.txt line
 
 TUM timing, so that association is real but exact: ground truth is sampled every 1/120 s;
 image ``j`` is rendered at the pose of every fourth ground-truth sample and stamped with
