@@ -31,7 +31,13 @@ from typing import Any
 
 import numpy as np
 
-from vo.data.synthetic.hard import HardPlan, HardSettings, hard_stream, plan_hard
+from vo.data.synthetic.hard import (
+    HardPlan,
+    HardSettings,
+    hard_stream,
+    object_materials,
+    plan_hard,
+)
 from vo.data.synthetic.layouts import (
     KITTI_RATE,
     LAYOUTS,
@@ -250,7 +256,7 @@ def sequence_hard_plan(
     """
     rng = hard_stream(seed, LAYOUTS.index(layout), index)
     images, first = (frames, 1) if layout == "kitti" else (frames + 1, 2)
-    return plan_hard(rng, hard, images, first, frames, scene.renderer.atlas.count)
+    return plan_hard(rng, hard, images, first, frames, object_materials(scene.renderer))
 
 
 def ensure_dataset(

@@ -70,8 +70,9 @@ class HardSettings:
 
     Attributes:
         rate: fraction of each sequence's frames that are hard, in ``[0, 1]`` (0: none).
-        kinds: the kinds drawn from, each equally likely (`KINDS`; kept in `KINDS` order,
-            so the order they are given in does not matter).
+        kinds: the kinds drawn from, each equally likely per event (an occlusion's event
+            spans 1-4 frames, the others' one; `KINDS`, kept in `KINDS` order, so the order
+            they are given in does not matter).
     """
 
     rate: float = 0.0
@@ -196,7 +197,7 @@ def plan_hard(
     images: int,
     first: int,
     frames: int,
-    materials: int,
+    materials: np.ndarray,
 ) -> HardPlan:
     """Draw which images of a sequence are hard, and how.
 
@@ -210,7 +211,7 @@ def plan_hard(
         images: time steps (images) of the sequence.
         first: first image that may be hard (the first with a pose is kept clean).
         frames: the frames the rate counts (those with a pose).
-        materials: textures in the scene's atlas (for an occluder).
+        materials: ``(M,)`` atlas textures an occluder may have (`object_materials`).
     """
     target = round(settings.rate * frames)
     free = np.zeros(images, dtype=bool)
@@ -249,7 +250,14 @@ def _draw_value(rng: np.random.Generator, kind: str) -> float:
     return float(rng.uniform(0.6, 0.95))  # textureless
 
 
-def _draw_occluder(rng: np.random.Generator, length: int, materials: int) -> Occluder:
+def object_materials(renderer: Renderer) -> np.ndarray:
+    """``(M,)`` the atlas textures of the scene's objects: not of faces at infinity (a sky)
+    nor of mapped ones (road markings), so that an occluder looks like a near object."""
+    f = renderer.faces
+    return np.unique(f.material[~f.at_infinity & ~f.mapped])
+
+
+def _draw_occluder(rng: np.random.Generator, length: int, materials: np.ndarray) -> Occluder:
     width = float(rng.uniform(1.1, 1.6))
     # Centre offsets at which the panel still covers OCCLUSION_MIN_COVER of the view.
     reach = width / 2 + 0.5 - OCCLUSION_MIN_COVER
@@ -264,7 +272,7 @@ def _draw_occluder(rng: np.random.Generator, length: int, materials: int) -> Occ
         height=float(rng.uniform(1.4, 2.0)),
         offsets=offsets,
         rise=float(rng.uniform(-0.1, 0.1)),
-        material=int(rng.integers(materials)),
+        material=int(materials[rng.integers(materials.size)]),
         tile=float(rng.uniform(0.4, 0.8)),
         shade=float(rng.uniform(0.4, 0.9)),
     )

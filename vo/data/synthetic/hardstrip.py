@@ -16,7 +16,15 @@ import numpy as np
 
 from vo.data.hardframes import KINDS
 from vo.data.synthetic.dataset import sequence_scene
-from vo.data.synthetic.hard import HardShot, Occluder, compose_shot, expose, hard_stream, occluded
+from vo.data.synthetic.hard import (
+    HardShot,
+    Occluder,
+    compose_shot,
+    expose,
+    hard_stream,
+    object_materials,
+    occluded,
+)
 from vo.data.synthetic.layouts import KITTI_RATE, LAYOUTS, TUM_IMAGE_RATE
 from vo.errors import DataError
 
@@ -64,7 +72,7 @@ def hard_strip(
             if kind == "occlusion":
                 occluder = Occluder(
                     depth=0.5, width=1.3, height=1.8, offsets=(0.25,), rise=0.0,
-                    material=int(rng.integers(renderer.atlas.count)), tile=0.6, shade=0.7,
+                    material=int(rng.choice(object_materials(renderer))), tile=0.6, shade=0.7,
                 )  # fmt: skip
                 colour, severity = occluded(scene, poses[0], occluder, 0)
             else:
