@@ -36,6 +36,7 @@ from vo.data.synthetic.dataset import (
     sequence_scene,
 )
 from vo.data.synthetic.geometry import FaceSet, PinholeCamera, box_faces, faces
+from vo.data.synthetic.hard import HardSettings
 from vo.data.synthetic.layouts import (
     KITTI_RATE,
     LAYOUTS,
@@ -63,6 +64,7 @@ __all__ = [
     "TUM_IMAGE_RATE",
     "TUM_JITTER",
     "FaceSet",
+    "HardSettings",
     "Look",
     "PinholeCamera",
     "RenderedFrame",
