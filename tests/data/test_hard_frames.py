@@ -9,7 +9,6 @@ import pytest
 import torch
 
 from tests.tiny import compose_train
-from vo.config import to_plain, validate
 from vo.data.hardframes import (
     HARD_FRAMES_FILE,
     KIND_CODES,
@@ -22,6 +21,7 @@ from vo.data.kitti import KittiSource
 from vo.data.tum import TumSource
 from vo.data.windows import WindowDataset, evaluation_windows
 from vo.errors import ConfigError, DataError
+from vo.training.config import to_plain, validate
 
 
 def test_kind_codes() -> None:

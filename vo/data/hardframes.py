@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from vo.errors import DataError
-from vo.posefile import data_lines
+from vo.geometry.posefile import data_lines
 
 HARD_FRAMES_FILE = "hard_frames.txt"
 """Name of the file beside a sequence's images (KITTI: in ``sequences/<XX>/``)."""

@@ -19,12 +19,12 @@ from vo.data.hardframes import HARD_FRAMES_FILE, KIND_CODES, KINDS
 from vo.data.kitti import KittiSource
 from vo.data.sequence import ImageSequence
 from vo.data.synthetic import MANIFEST, ensure_dataset, generate, read_manifest, sequence_scene
+from vo.data.synthetic.cli import main
 from vo.data.synthetic.hard import BLUR_SUBFRAMES, HardSettings
 from vo.data.synthetic.layouts import tum_timing
 from vo.data.tum import TumSource, read_rgb_list
 from vo.data.windows import WindowDataset, evaluation_windows
 from vo.errors import ConfigError, DataError
-from vo.make_synthetic import main
 
 FRAMES = 12
 RATE = 1 / 3  # 4 of 12 frames
