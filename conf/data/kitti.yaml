@@ -15,9 +15,8 @@ stride: 1
 height: 384
 # Network input width in pixels (paper: 1280).
 width: 1280
-# Sequences per split (quote the names). The paper trains on 00, 02, 08, 09 and tests on
-# 03-07 and 10; it names no validation set, so 07 (a test sequence) is monitored during
-# training: do not pick checkpoints by it when reporting test numbers.
+# Training sequences, quoted (paper: 00, 02, 08, 09; tests 03-07, 10). It names no validation
+# set, so 07 (a test sequence) is monitored: do not pick checkpoints by it for test numbers.
 train_sequences: ["00", "02", "08", "09"]
 # Validated during training, whole and in order.
 val_sequences: ["07"]
@@ -38,8 +37,7 @@ train_step: 1
 # ... and with random_offset each start is drawn anew within its step at every access.
 random_offset: false
 # Training windows drawn at random instead of one every train_step frames (the paper's TUM
-# supplementary: "we randomly select 16578 short sequences as the training sequences, yet
-# the overlapped frames are reduced"). Needs train_step 1 and random_offset false.
+# supplementary's 16578 "short sequences"); needs train_step 1 and random_offset false.
 train_windows:
   # Windows per epoch, shared among the training sequences in proportion to their length
   # (null: a window at every train_step-th frame, as above).
@@ -73,9 +71,8 @@ cache:
 mean: [0.45, 0.432, 0.411]
 # Per-channel RGB standard deviation (FlowNetS uses 1).
 std: [1.0, 1.0, 1.0]
-# The dataset's motion priors (paper Section 4.1): what the loss and the memory policy read
-# from the data, by interpolation (loss.k: ${data.priors.k} in conf/loss/paper.yaml,
-# conf/model/memory/parallax.yaml); not arguments of the dataset plugin.
+# The dataset's motion priors (paper Section 4.1), read by the loss (loss.k: ${data.priors.k})
+# and the memory policy by interpolation; not arguments of the dataset plugin.
 priors:
   # Rotation weight k of the loss (paper: 100 on KITTI).
   k: 100.0

@@ -8,13 +8,8 @@ name: synthetic
 root: ${paths.cache_dir}/synthetic/${.layout}_n${.sequences}_f${.frames}_s${.seed}_${.render_width}x${.render_height}
 # kitti: street scenes with car-like motion; tum: rooms with hand-held 6-DoF motion.
 layout: kitti
-# Number of generated sequences (first use: about 75 frames/s at 384x128 with 2 processes,
-# about 39 s for the default 26 x 200 frames). 24 train: with 6 the embedded default
-# overfitted (final training loss 1.7-1.8 against 6.4-6.9 on held-out windows, seeds 1-2) and
-# learned the turns but not the speed. Generator seed 1's scenes, seeds 1-3, 1200 steps,
-# the same 6 held-out sequences: 24 training sequences against 6, ATE 10.9 / 8.5 / 17.5 m
-# against 17.1 / 16.4 / 15.9 (paired -4.2 [-16.9, 8.5]), speed correlation 0.68 / 0.80 /
-# 0.28 against 0.34 / 0.25 / 0.32, t_rel 21.4 / 15.9 / 37.9 % against 26.1 / 22.3 / 23.3.
+# Number of generated sequences (>= held_out + 1), generated once on first use.
+# why this default: docs/RESULTS.md#choosing-the-embedded-default
 sequences: 26
 # Frames per generated sequence (10 Hz street, 30 Hz room).
 frames: 200
@@ -41,11 +36,8 @@ val_sequences: null
 test_sequences: null
 # Frames per window.
 seq_len: 11
-# Take every stride-th frame. 2: at 384 px a street frame turns the view by about 1.5 px;
-# two frames apart a pair moves the image about as much as a KITTI pair at 1241 px. On
-# generator seed 1's scenes (seeds 1-3) stride 2 against 1: per-frame yaw correlation
-# 0.89-0.92 against 0.80-0.81, r_rel -3.6 deg/100 m [-7.0, -0.1], t_rel -5.1 points
-# [-18.3, 8.0] (not significant; README, "Quick start").
+# Take every stride-th frame (>= 1; at 384 px a street frame turns the view by about 1.5 px).
+# why this default: docs/RESULTS.md#choosing-the-embedded-default
 stride: 2
 # Network input height in pixels (small so that the default trains on a CPU).
 height: 128
@@ -66,8 +58,7 @@ train_step: 1
 # ... and with random_offset each start is drawn anew within its step at every access.
 random_offset: false
 # Training windows drawn at random instead of one every train_step frames (the paper's TUM
-# supplementary: "we randomly select 16578 short sequences as the training sequences, yet
-# the overlapped frames are reduced"). Needs train_step 1 and random_offset false.
+# supplementary); needs train_step 1 and random_offset false.
 train_windows:
   # Windows per epoch, shared among the training sequences in proportion to their length
   # (null: a window at every train_step-th frame, as above).
@@ -101,13 +92,9 @@ cache:
 mean: [0.45, 0.432, 0.411]
 # Per-channel RGB standard deviation (FlowNetS uses 1).
 std: [1.0, 1.0, 1.0]
-# The dataset's motion priors, read by the loss and the memory policy (conf/data/kitti.yaml).
-# The street sequences move like KITTI's: per frame, 0.5-1.2 m (median by sequence;
-# KITTI 00: 0.85 m) and 0.002-0.005 rad (KITTI 00: 0.006 rad), translation/rotation ratio
-# 60-220 (KITTI 00: 62). So KITTI's k and memory thresholds fit them as they are: one
-# slot per ~frame of driving, fewer when stopped. For layout=tum (rooms: 0.007-0.009 m and
-# 0.008-0.009 rad per frame, like TUM RGB-D) use TUM's, as conf/bench/rooms.yaml does:
-# data.priors="{k: 1.0, theta_rot: 0.01, theta_trans: 0.01}".
+# The dataset's motion priors, read by the loss and the memory policy (conf/data/kitti.yaml):
+# KITTI's; for layout=tum TUM's, data.priors="{k: 1.0, theta_rot: 0.01, theta_trans: 0.01}".
+# why this default: docs/RESULTS.md#synthetic-motion-against-kitti-and-tum
 priors:
   # Rotation weight k of the loss (KITTI's 100; see above).
   k: 100.0

@@ -4,9 +4,8 @@
 name: tum
 # The folder holding the rgbd_dataset_freiburg* sequence folders; must be set.
 root: ???
-# Which Kinect's intrinsics to use: auto (from 'freiburgN' in each sequence name) or
-# freiburg1 / freiburg2 / freiburg3. A sequence folder holding a camera.txt ('width height
-# fx fy cx cy', as vo.data.synthetic writes) uses that file instead.
+# Which Kinect's intrinsics: auto (from 'freiburgN' in each sequence name) or freiburg1|2|3;
+# a sequence folder's camera.txt ('width height fx fy cx cy', vo.data.synthetic's) wins.
 camera: auto
 # fx, fy, cx, cy in pixels of the 640x480 colour images per camera (TUM's calibration
 # page); override an entry to use other values.
@@ -29,9 +28,8 @@ stride: 1
 height: 480
 # Network input width in pixels (640: native).
 width: 640
-# Training sequences: the 19 of the paper's supplementary table. The paper's fr1/coke and
-# fr1/sitting_helfsphere are the dataset's freiburg2_coke and freiburg3_sitting_halfsphere
-# (matching frame counts); likewise its fr2/large_cabinet is freiburg3_large_cabinet.
+# Training sequences: the 19 of the paper's supplementary table (by frame count its fr1/coke,
+# fr1/sitting_helfsphere, fr2/large_cabinet are freiburg2_coke, freiburg3_sitting_halfsphere, ...).
 train_sequences:
   - rgbd_dataset_freiburg1_360
   - rgbd_dataset_freiburg1_floor
@@ -82,18 +80,13 @@ train_step: 1
 # ... and with random_offset each start is drawn anew within its step at every access.
 random_offset: false
 # Training windows drawn at random instead of one every train_step frames (the paper's TUM
-# supplementary: "we randomly select 16578 short sequences as the training sequences, yet
-# the overlapped frames are reduced"). Needs train_step 1 and random_offset false.
-# Here (data=tum): the paper's 16578 windows over its 19 training sequences (29269 frames
-# by its table: 29079 11-frame windows start there), about 57% of all starts. With min_gap 2
-# those sequences hold only 14545 windows, so the paper's count implies distinct, not
-# spaced, starts; raise min_gap with a lower count to bound the overlap further.
+# supplementary's 16578 "short sequences"); needs train_step 1 and random_offset false.
 train_windows:
-  # Windows per epoch, shared among the training sequences in proportion to their length
-  # (null: a window at every train_step-th frame, as above).
+  # Windows per epoch, shared among the training sequences by length (null: one at every
+  # train_step-th frame). Paper: 16578, 57% of the 29079 11-frame starts of its 19 sequences.
   count: 16578
-  # Least frames between the first frames of two drawn windows of one sequence: two
-  # windows then share at most (seq_len - 1) * stride + 1 - min_gap frames (1: distinct).
+  # Least frames between the first frames of two drawn windows of one sequence (>= 1: 1 is
+  # distinct starts, the paper's count needs it: with 2 only 14545 windows fit).
   min_gap: 1
   # Draw a new set of windows every epoch (true), or one set per run seed used for every
   # epoch (false: a fixed training set, as the paper's).
@@ -121,9 +114,8 @@ cache:
 mean: [0.45, 0.432, 0.411]
 # Per-channel RGB standard deviation (FlowNetS uses 1).
 std: [1.0, 1.0, 1.0]
-# The dataset's motion priors (paper Section 4.1): what the loss and the memory policy read
-# from the data, by interpolation (conf/loss/paper.yaml, conf/model/memory/parallax.yaml);
-# not arguments of the dataset plugin.
+# The dataset's motion priors (paper Section 4.1), read by the loss and the memory policy by
+# interpolation (conf/loss/paper.yaml, conf/model/memory/parallax.yaml).
 priors:
   # Rotation weight k of the loss (paper: 1 on TUM RGB-D).
   k: 1.0

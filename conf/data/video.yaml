@@ -64,7 +64,6 @@ cache:
 mean: [0.45, 0.432, 0.411]
 # Per-channel RGB standard deviation: the checkpoint's.
 std: [1.0, 1.0, 1.0]
-# No ground truth, so no motion priors (the loss's k, the memory thresholds: see
-# conf/data/kitti.yaml): this source only runs through vo.eval, which takes the network and
-# its memory settings from the checkpoint. A training on it stops naming this.
+# No motion priors (conf/data/kitti.yaml): this source only runs through vo.eval, which takes
+# the memory settings from the checkpoint; a training on it stops naming this.
 priors: null
