@@ -123,10 +123,11 @@ def read_rows(path: Path, count: int) -> np.ndarray:
     ``count`` finite numbers, or `parse_rows`' error for the first bad line.
 
     A file with no ``#`` after its leading comments goes through numpy's C reader
-    (``np.loadtxt``: a quarter faster than splitting each line in Python, which matters to
-    the metrics command's start-up); any other, and any that reader refuses, is parsed line
-    by line, which finds the error's line and field. (A later ``#`` is left to the line
-    parser because numpy's would take a ``#`` after the numbers for a comment.)
+    (``np.loadtxt``: faster than splitting each line in Python, which matters to the metrics
+    command's start-up, docs/RESULTS.md#metrics-command-start-up); any other, and any that
+    reader refuses, is parsed line by line, which finds the error's line and field. (A later
+    ``#`` is left to the line parser because numpy's would take a ``#`` after the numbers for a
+    comment.)
     """
     text = _read_text(path)
     body = _skip_leading_comments(text)
@@ -177,7 +178,8 @@ def read_tum_trajectory(path: str | Path) -> Trajectory:
             row_lineno(path, k),
         )
     poses = np.tile(np.eye(4), (rows.shape[0], 1, 1))
-    # scipy's conversion without importing scipy (0.3 s): the metrics command reads files.
+    # scipy's conversion without importing scipy (slow to import): the metrics command reads
+    # pose files.
     from vo.metrics.rotation import quat_to_matrix
 
     poses[:, :3, :3] = quat_to_matrix(rows[:, 4:])

@@ -7,8 +7,8 @@ numpy functions on ``(N, 4, 4)`` poses; the torchmetrics classes are in
 ``python -m vo.metrics ate`` runs this file first, against a whole-process budget of 1.6x
 ``python -c "import numpy"`` (issue: speed). So the KITTI drift and baseline names are
 imported on first use (PEP 562), and the types on the ATE and RPE path are NamedTuples or
-plain classes rather than dataclasses (creating a dataclass costs about 0.25 ms at import,
-and the seven this path had, with the module's import, about 2 ms).
+plain classes rather than dataclasses, which cost time at import
+(docs/RESULTS.md#metrics-command-start-up).
 The others are imported here: ``ate`` and ``rpe`` are functions named like their modules,
 and an import of the module would rebind a lazily loaded name to the module.
 """

@@ -28,8 +28,8 @@ from vo.registry import POSE_FORMATS
 def _help_formatter(prog: str) -> argparse.HelpFormatter:
     """argparse's help formatter at the terminal's width, found as `shutil.get_terminal_size`
     finds it. argparse builds a formatter for every argument added and imports shutil for
-    its width, and shutil pulls in the compression modules: 1.5 ms of this command's
-    start-up budget (1.6x ``python -c "import numpy"``; issue: speed)."""
+    its width, and shutil pulls in the compression modules, a share of this command's
+    start-up budget (docs/RESULTS.md#metrics-command-start-up)."""
     try:
         columns = int(os.environ.get("COLUMNS", ""))
     except ValueError:  # unset or not a number: ask the terminal, as shutil does

@@ -3,15 +3,15 @@
 The metrics and pose files need these conversions of ``scipy.spatial.transform.Rotation``:
 matrix to quaternion (`matrix_to_quat`) and to rotation vector (`matrix_to_rotvec`, and its
 norm `rotation_angle`, evo's ``so3_log_angle``), rotation vector and quaternion to matrix
-(`rotvec_to_matrix`, `quat_to_matrix`). Importing
-``scipy.spatial`` costs about 0.3 s of CPU, 50 times the computation of a metric on
-KITTI 00, so the command line (``python -m vo.metrics``) uses these transcriptions of scipy's
-array-API backend (``scipy/spatial/transform/_rotation_xp.py``, scipy 1.17) instead: the
-same operations in the same order, hence the same bits (``tests/metrics/test_rotation.py``
+(`rotvec_to_matrix`, `quat_to_matrix`). Importing ``scipy.spatial`` costs far more than
+computing a metric on KITTI 00 (docs/RESULTS.md#metrics-command-start-up), so the command
+line (``python -m vo.metrics``) uses these transcriptions of scipy's array-API backend
+(``scipy/spatial/transform/_rotation_xp.py``, scipy 1.17) instead: the same operations in the
+same order, hence the same bits (``tests/metrics/test_rotation.py``
 checks them against ``Rotation`` on random, near-identity and half-turn matrices). One step
 differs: a matrix that is not orthogonal is projected onto the rotations
 (`nearest_rotation`) by Newton's iteration where it is close to one, not by scipy's SVD,
-which gives the same rotation to within 1e-14 (the tests' bound) 7 times faster.
+which gives the same rotation to within 1e-14 (the tests' bound), faster.
 
 Quaternions are scalar-last ``(x, y, z, w)``, as scipy's.
 """
@@ -38,8 +38,8 @@ NEWTON_STEPS = 3
 
 
 def _cofactors(m: np.ndarray) -> list[np.ndarray]:
-    """The nine ``(...)`` cofactors of ``(..., 3, 3)`` matrices, row by row, written out:
-    np.cross and np.linalg.inv are 2-4x slower on (K, 3, 3) stacks."""
+    """The nine ``(...)`` cofactors of ``(..., 3, 3)`` matrices, row by row, written out
+    (faster than np.cross and np.linalg.inv on (K, 3, 3) stacks)."""
     (x00, x01, x02), (x10, x11, x12), (x20, x21, x22) = np.moveaxis(m, (-2, -1), (0, 1))
     return [
         x11 * x22 - x12 * x21,
@@ -62,9 +62,9 @@ def _expand(m: np.ndarray, cofactors: list[np.ndarray]) -> np.ndarray:
 def determinant(matrix: np.ndarray) -> np.ndarray:
     """``(...)`` determinants of ``(..., 3, 3)`` matrices by cofactor expansion.
 
-    On KITTI 00's 4541 rotations 0.08 ms against ``np.linalg.det``'s 0.37 (one LU
-    factorisation per matrix), three times a metrics command (issue: speed); the two differ
-    in the last bits only.
+    Faster than ``np.linalg.det`` (one LU factorisation per matrix), which a metrics command
+    called three times (docs/RESULTS.md#metrics-command-start-up); the two differ in the last
+    bits only.
     """
     m = np.asarray(matrix)
     return _expand(m, _cofactors(m))
@@ -84,9 +84,8 @@ def nearest_rotation(matrix: np.ndarray) -> np.ndarray:
     Matrices within `NEWTON_ATOL` of orthogonal (pose files, float32 network outputs and
     products of them) take `NEWTON_STEPS` of Newton's iteration ``X <- (X + X^-T) / 2``,
     which converges quadratically to the polar factor; the rest are projected by SVD as
-    scipy does. Newton's result agrees with the SVD's to 1e-14, and on the 4540 RPE errors of
-    KITTI 00 takes 0.9 ms against the SVD's 6.8 ms, which was a fifth of what the RPE command
-    spent beyond importing numpy (issue: speed).
+    scipy does. Newton's result agrees with the SVD's to 1e-14 at a fraction of its time
+    (docs/RESULTS.md#metrics-command-start-up).
     """
     matrix = np.asarray(matrix, dtype=np.float64)
     gramians = matrix @ np.swapaxes(matrix, -1, -2)

@@ -46,11 +46,8 @@ CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
 """Linux ``/proc/cpuinfo`` flags of the CPU's bf16 instructions (`cpu_bf16_flags` reports them)."""
 
 CPU_BF16_FAST = "amx_bf16"
-"""The flag `select_precision` needs for bf16 on the CPU. AVX512-BF16 alone does not make
-bf16 autocast faster: on a 2-core AMD EPYC with avx512_bf16 and no AMX, bf16-mixed training
-steps took 0.95-1.19x float32's (interleaved, ``tools/bench.py --only precision``: default
-full 0.95, tracking 1.18; the ablation benchmark's 64x192 full 1.19), while an AMX CPU ran
-them 1.66x faster."""
+"""The flag `select_precision` needs for bf16 on the CPU: AVX512-BF16 alone does not make bf16
+autocast faster than float32 (docs/RESULTS.md#precision-and-step-speed)."""
 
 CPUINFO = Path("/proc/cpuinfo")
 """Where `cpu_bf16_flags` reads the CPU flags (Linux)."""

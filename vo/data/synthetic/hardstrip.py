@@ -3,7 +3,7 @@
 `hard_strip` renders sequence 0 of a layout and seed (the scene `generate` would write) at
 one time step, clean and made hard by each kind (`vo.data.synthetic.hard`), and lays them
 out as a strip: a column per kind, the clean frame above the hard one, each with a label.
-``vo-make-synthetic --hard-strip PATH`` writes it (README, "Synthetic data").
+``vo-make-synthetic --hard-strip PATH`` writes it (README, "Commands").
 """
 
 from __future__ import annotations
