@@ -83,7 +83,7 @@ random_offset: false
 # supplementary's 16578 "short sequences"); needs train_step 1 and random_offset false.
 train_windows:
   # Windows per epoch, shared among the training sequences by length (null: one at every
-  # train_step-th frame). Paper: 16578, 57% of the 29079 11-frame starts of its 19 sequences.
+  # train_step-th frame). Paper: 16578, 57% of the 29079 11-frame starts in its 29269 frames.
   count: 16578
   # Least frames between the first frames of two drawn windows of one sequence (>= 1: 1 is
   # distinct starts, the paper's count needs it: with 2 only 14545 windows fit).
