@@ -77,3 +77,8 @@ hydra:
   # No .hydra/ written by Hydra before the run starts: it would rewrite another run's before
   # vo.train refuses that folder. vo.train writes .hydra/ itself once the folder is its own.
   output_subdir: null
+  run:
+    # One folder per run, named by its start time; under SLURM by its job
+    # (slurm-<SLURM_JOB_ID>, vo.train.slurm_run_name), so that a requeued job, which reruns
+    # its command, continues in the folder and from the checkpoint of its first start.
+    dir: ${paths.output_root}/${task_name}/runs/${vo.slurm_run:${now:%Y-%m-%d_%H-%M-%S}}

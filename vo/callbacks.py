@@ -9,7 +9,8 @@ Checkpointing is two callbacks: ``last.ckpt`` every ``every_n_train_steps`` step
 the monitored metric (a monitored `ModelCheckpoint` holds every save back until the metric
 exists, i.e. until the first validation), and the best checkpoints by ``monitor``, ranked
 after each validation. Both write through `AtomicCheckpointIO`, so a kill or a full disk
-never leaves a damaged file in place of the previous one.
+never leaves a damaged file in place of the previous one. `GracefulStop` saves
+``last.ckpt`` at the step where SIGINT, SIGTERM or SLURM's requeue signal arrived, and stops.
 
 `WeightWatch` logs each network part's largest weight and warns when a part has decayed
 to zero (a network that can only predict its biases).
@@ -20,20 +21,25 @@ from __future__ import annotations
 import logging
 import os
 import random
+import signal
+import subprocess
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import lightning as L
 import numpy as np
 import torch
+from lightning.fabric.plugins.environments import SLURMEnvironment
 from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
-from lightning.pytorch.callbacks import Callback, LearningRateMonitor, ModelCheckpoint
+from lightning.pytorch.callbacks import Callback, Checkpoint, LearningRateMonitor, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, Logger, TensorBoardLogger, WandbLogger
 from matplotlib.figure import Figure
 
 from vo.checkpoints import read_checkpoint
-from vo.errors import ConfigError
+from vo.errors import ConfigError, signal_exit_status
 from vo.files import atomic_write
 from vo.models.encoders import freeze_batch_norm
 from vo.registry import LOGGERS, check_keys
@@ -209,6 +215,176 @@ class AtomicCheckpointIO(TorchCheckpointIO):
         return read_checkpoint(path, map_location=map_location or "cpu")
 
 
+class TrainingInterrupted(SystemExit):
+    """A training stopped by a signal after saving its state (`GracefulStop`).
+
+    A `SystemExit` whose code is the shell's status for the signal (130 for SIGINT, 143 for
+    SIGTERM; `vo.errors.signal_exit_status`): it passes through Lightning's and Hydra's
+    error handling, stops a multirun sweep, and makes the process exit with that status.
+    """
+
+    def __init__(self, signum: int, step: int, path: Path, requeued: str | None) -> None:
+        super().__init__(signal_exit_status(signum))
+        self.signum = signum
+        self.step = step
+        self.path = path
+        self.requeued = requeued
+        """The SLURM job id that was requeued, or ``None``."""
+
+    @property
+    def signal_name(self) -> str:
+        return signal.Signals(self.signum).name
+
+
+def requeue_signal(name: str | None) -> signal.Signals:
+    """The signal that announces a SLURM preemption or time limit.
+
+    Args:
+        name: a signal name (``SIGUSR1``, ``USR1``), or ``None`` for the launcher's: the
+            submitit launcher's (``SUBMITIT_PREEMPT_SIGNAL``, ``USR2`` unless set) in a
+            submitit job, else Lightning's ``SIGUSR1``.
+
+    Raises:
+        ConfigError: not a signal name.
+    """
+    if name is None:
+        if "SUBMITIT_EXECUTOR" in os.environ:
+            name = os.environ.get("SUBMITIT_PREEMPT_SIGNAL", "USR2")
+        else:
+            name = "SIGUSR1"
+    full = name if name.startswith("SIG") else f"SIG{name}"
+    if full not in signal.Signals.__members__ or full in ("SIGKILL", "SIGSTOP"):
+        raise ConfigError(
+            f"callbacks.interrupt.requeue_signal={name!r}: expected a signal name that a "
+            "process can catch, such as SIGUSR1 (sbatch --signal=SIGUSR1@90) or SIGUSR2, or "
+            "null for the launcher's"
+        )
+    return signal.Signals[full]
+
+
+def slurm_job_id() -> str:
+    """The id ``scontrol requeue`` takes for this job: ``<array job>_<task>`` for a task of
+    a job array, else ``SLURM_JOB_ID`` (as Lightning's own requeue handler names it)."""
+    array_job = os.environ.get("SLURM_ARRAY_JOB_ID")
+    if array_job is not None:
+        return f"{array_job}_{os.environ['SLURM_ARRAY_TASK_ID']}"
+    return os.environ["SLURM_JOB_ID"]
+
+
+_Handler = Callable[[int, FrameType | None], Any] | int | None
+
+
+class GracefulStop(Checkpoint):
+    """On SIGINT, SIGTERM or (under SLURM) the requeue signal, save ``last.ckpt`` at the end
+    of the optimiser step in progress and stop with `TrainingInterrupted`.
+
+    The signal handlers only record the signal: the save happens in the main process at
+    the next step boundary (``on_train_batch_end``, after the other callbacks, as
+    `ModelCheckpoint`'s periodic saves, so a resume continues exactly), through the
+    trainer's checkpoint IO (`AtomicCheckpointIO`). Signals that arrive while a stop is
+    pending or being saved are ignored, so a second Ctrl-C or SIGTERM cannot cut the save
+    short (SIGKILL still can, and leaves the previous ``last.ckpt`` whole). A signal
+    during a validation inside the fit is handled at the end of the next training step;
+    one during the last step's validation when the training ends.
+
+    With several processes (DDP) the processes agree at each step on whether any of them
+    received a signal, so all save at the same step. On the requeue signal, after the
+    save, the job is requeued: by the handler that was there before (submitit's, in a job
+    of ``hydra/launcher=submitit_slurm``), else with ``scontrol requeue <job id>`` from the
+    first process, as Lightning's `SLURMEnvironment` would.
+
+    The handlers are in place from the first training step to the end of the fit; the
+    earlier ones are restored afterwards.
+
+    Args:
+        path: the checkpoint to write (``<run dir>/checkpoints/last.ckpt``).
+        requeue: the SLURM requeue signal, or ``None`` when not running under SLURM.
+    """
+
+    def __init__(self, path: Path, requeue: signal.Signals | None) -> None:
+        self.path = path
+        self.requeue = requeue
+        self.received: int | None = None
+        self._previous: dict[int, _Handler] = {}
+
+    @property
+    def signals(self) -> list[signal.Signals]:
+        """The signals handled during the fit."""
+        return [signal.SIGINT, signal.SIGTERM, *([self.requeue] if self.requeue else [])]
+
+    def _record(self, signum: int, frame: FrameType | None) -> None:
+        # Only record: any I/O here could run inside a print or a logging call of the
+        # interrupted frame, and the save belongs at a step boundary.
+        if self.received is None:
+            self.received = signum
+
+    def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        # After Lightning's own handlers (registered after on_fit_start), which this
+        # replaces for the fit: Lightning's SIGTERM handler stops the loop (exit status 0)
+        # without saving, and its SLURM handler saves inside the signal's frame.
+        self.received = None
+        for signum in self.signals:
+            self._previous[signum] = signal.getsignal(signum)
+            signal.signal(signum, self._record)
+
+    def _restore(self) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+        self._previous = {}
+
+    def _agreed(self, trainer: L.Trainer) -> int | None:
+        """The signal received by any process (the highest number), or ``None``."""
+        if trainer.world_size <= 1:
+            return self.received
+        flag = torch.tensor(self.received or 0, device=trainer.strategy.root_device)
+        agreed = int(trainer.strategy.reduce(flag, reduce_op="max"))
+        return agreed or None
+
+    def on_train_batch_end(self, trainer: L.Trainer, *args: Any) -> None:
+        signum = self._agreed(trainer)
+        if signum is not None:
+            self._stop(trainer, signum)
+
+    def on_train_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        signum = self._agreed(trainer)
+        if signum is not None:
+            self._stop(trainer, signum)
+        self._restore()
+
+    def on_exception(
+        self, trainer: L.Trainer, pl_module: L.LightningModule, exception: BaseException
+    ) -> None:
+        self._restore()
+
+    def _stop(self, trainer: L.Trainer, signum: int) -> None:
+        self.received = signum  # a DDP process that had no signal of its own
+        trainer.save_checkpoint(self.path)
+        requeued = None
+        if signum == self.requeue:
+            requeued = slurm_job_id()
+            previous = self._previous.get(signum)
+            if callable(previous):
+                # submitit's handler: stores the job's resubmission, requeues it and exits.
+                self._restore()
+                previous(signum, None)
+            elif trainer.is_global_zero:
+                _scontrol_requeue(requeued)
+        raise TrainingInterrupted(signum, trainer.global_step, self.path, requeued)
+
+
+def _scontrol_requeue(job_id: str) -> None:
+    """``scontrol requeue <job_id>``, as Lightning's SLURM handler runs it."""
+    try:
+        result = subprocess.run(["scontrol", "requeue", job_id], check=False)
+    except OSError as err:
+        log.warning("could not run scontrol to requeue SLURM job %s: %s", job_id, err)
+        return
+    if result.returncode != 0:
+        log.warning("scontrol requeue %s failed with status %d", job_id, result.returncode)
+    else:
+        log.info("requeued SLURM job %s", job_id)
+
+
 class TrainingStarted(Callback):
     """Records that the first training batch began (``started``): failures before it are
     a failed start, which leaves no run folder behind (`vo.train`)."""
@@ -362,6 +538,18 @@ def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
         callbacks.append(WeightWatch(**watch))
     if options.get("freeze_batch_norm_at") is not None:
         callbacks.append(BatchNormFreeze(options["freeze_batch_norm_at"]))
+    # Last: a Checkpoint, which Lightning runs after the other callbacks, here after the
+    # ModelCheckpoints too (the first Checkpoint is the trainer's checkpoint_callback).
+    interrupt = options.get("interrupt") or {}
+    unknown = sorted(set(interrupt) - {"requeue_signal"})
+    if unknown:
+        raise ConfigError(
+            f"callbacks.interrupt: unknown keys {unknown}; expected requeue_signal (a signal "
+            "name, or null for the launcher's)"
+        )
+    slurm = SLURMEnvironment.detect()
+    requeue = requeue_signal(interrupt.get("requeue_signal")) if slurm else None
+    callbacks.append(GracefulStop(folder / "last.ckpt", requeue))
     return callbacks
 
 

@@ -60,6 +60,14 @@ class ConfigError(VOError, ValueError):
 EXIT_BAD_INPUT = 2
 """Exit status of a command stopped by a `VOError` (as argparse uses for bad arguments)."""
 
+
+def signal_exit_status(signum: int) -> int:
+    """Exit status of a command stopped by signal ``signum`` after it saved its work: the
+    shell's convention, 128 + the signal number (130 for SIGINT, 143 for SIGTERM), so a
+    scheduler or script tells an interrupted run from a finished one (status 0)."""
+    return 128 + signum
+
+
 VERBOSE_VARIABLES = ("VO_VERBOSE", "HYDRA_FULL_ERROR")
 """Environment variables that, set to ``1``, make `report_error` print the traceback too."""
 

@@ -6,6 +6,11 @@ Examples::
     python -m vo.train +experiment=ablation_spat        # temporal attention only
     python -m vo.train -m data.seq_len=5,7,9,11         # sequence-length sweep
     python -m vo.train hydra.run.dir=<run> ckpt_path=last   # resume an interrupted run
+
+Ctrl-C (SIGINT) or SIGTERM saves ``last.ckpt`` at the step in progress, prints the command
+that resumes the run and exits with status 130 or 143 (`vo.callbacks.GracefulStop`). Under
+SLURM the run folder is named after the job (``runs/slurm-<job id>``), the requeue signal
+saves and requeues the job, and the requeued job resumes from that checkpoint by itself.
 """
 
 from __future__ import annotations
@@ -13,6 +18,8 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
+import shlex
 import sys
 from pathlib import Path
 from typing import Any
@@ -21,33 +28,66 @@ import hydra
 import lightning as L
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
+from lightning.fabric.plugins.environments import SLURMEnvironment
 from lightning.fabric.utilities.rank_zero import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
 from vo.callbacks import (
     AtomicCheckpointIO,
+    TrainingInterrupted,
     TrainingStarted,
     build_callbacks,
     build_loggers,
+    requeue_signal,
     run_tags,
+    slurm_job_id,
 )
 from vo.checkpoints import check_resume, readable_checkpoints
 from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
 from vo.data.sampling import LoaderPositionCallback
 from vo.errors import ConfigError, reports_errors
-from vo.files import FULL_DISK, OutputError, atomic_write_text
+from vo.files import FULL_DISK, OutputError, atomic_write_text, existing_outputs
 from vo.module import VOModule
 from vo.plots import write_plane
 from vo.posefile import write_kitti_poses
 from vo.report import summary_table
-from vo.runfolder import RunFolder
+from vo.runfolder import TRAIN_OUTPUTS, RunFolder
 
 log = logging.getLogger(__name__)
 
 
-def resolve_checkpoint(ckpt_path: str | None, folder: RunFolder) -> Path | None:
+def slurm_run_name(default: str) -> str:
+    """``slurm-<job id>`` in a SLURM job that Lightning runs as one (`SLURMEnvironment`:
+    ``SLURM_NTASKS`` set, not an interactive ``bash``/``interactive`` job), else
+    ``default``: the run folder's name (conf/train.yaml ``hydra.run.dir``). A requeued job
+    keeps its id, so it finds the folder and checkpoint of its first start, and the
+    processes of a multi-process job agree on the folder whatever their start times."""
+    if SLURMEnvironment.detect():
+        return f"slurm-{slurm_job_id()}"
+    return default
+
+
+OmegaConf.register_new_resolver("vo.slurm_run", slurm_run_name, replace=True)
+
+
+def requeued() -> int:
+    """How many times SLURM has requeued this job (``SLURM_RESTART_COUNT``; 0 outside SLURM)."""
+    if not SLURMEnvironment.detect():
+        return 0
+    return int(os.environ.get("SLURM_RESTART_COUNT", "0") or 0)
+
+
+def resolve_checkpoint(
+    ckpt_path: str | None, folder: RunFolder, start_if_fresh: bool = False
+) -> Path | None:
     """``None``, an existing checkpoint path, or ``last`` -> ``<run dir>/checkpoints/last.ckpt``.
+
+    Args:
+        ckpt_path: the ``ckpt_path`` setting.
+        folder: this run's folder.
+        start_if_fresh: with ``last``, a folder that held nothing (a multirun job that
+            never started) starts from scratch instead of failing.
 
     Raises:
         ConfigError: the checkpoint does not exist; for ``last``, the message says what the
@@ -67,6 +107,9 @@ def resolve_checkpoint(ckpt_path: str | None, folder: RunFolder) -> Path | None:
     path = folder_ckpts / "last.ckpt"
     if path.is_file():
         return path
+    if start_if_fresh and folder.fresh:
+        log.info("ckpt_path=last: %s holds no run yet; this job starts from scratch", folder.path)
+        return None
     if not folder_ckpts.is_dir():
         found = (
             f"{folder.describe()} and no checkpoints/ folder: pass the interrupted run's "
@@ -133,6 +176,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     started = TrainingStarted()
     try:
         return _train(cfg, folder, started)
+    except TrainingInterrupted as stop:
+        if rank_zero_only.rank == 0:
+            print(_interrupted_line(stop), flush=True)
+        raise
     except Exception as err:
         if started.started:
             # A logger's own write (CSV, TensorBoard) on a full disk: say where, and how
@@ -168,7 +215,23 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
         raise ConfigError(f"overwrite={overwrite!r}: expected true or false")
     run_dir = folder.path
     run_name, group = _run_identity(run_dir)
-    ckpt = resolve_checkpoint(plain.get("ckpt_path"), folder)
+    multirun = HydraConfig.get().mode == RunMode.MULTIRUN
+    ckpt = resolve_checkpoint(plain.get("ckpt_path"), folder, start_if_fresh=multirun)
+    restarts = requeued()
+    if ckpt is None and plain.get("ckpt_path") is None and restarts:
+        # A requeued SLURM job reruns its command: it continues its own run (the folder is
+        # the job's, conf/train.yaml), from the checkpoint its requeue signal saved.
+        last = run_dir / "checkpoints" / "last.ckpt"
+        if last.is_file():
+            log.info("requeued SLURM job (restart %d): resuming from %s", restarts, last)
+            ckpt = last
+        elif existing_outputs(run_dir, TRAIN_OUTPUTS):
+            log.warning(
+                "requeued SLURM job (restart %d): %s holds no checkpoint; training afresh",
+                restarts,
+                run_dir,
+            )
+            overwrite = True
     resuming = ckpt is not None and run_dir.resolve() in ckpt.resolve().parents
     folder.claim(resuming, overwrite)
     _hydra_files(cfg, folder, resuming)
@@ -180,11 +243,19 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
     module = VOModule(plain)
     if ckpt is not None:
         check_resume(ckpt, plain, module.state_dict())
+    plugins: list[Any] = [AtomicCheckpointIO()]
+    if SLURMEnvironment.detect():
+        # Lightning's SLURM support (ranks, addresses) with its requeue handler off: that
+        # handler saves inside the signal's frame, mid-step; vo.callbacks.GracefulStop saves
+        # at the step's end and requeues.
+        interrupt = (plain.get("callbacks") or {}).get("interrupt") or {}
+        signum = requeue_signal(interrupt.get("requeue_signal"))
+        plugins.append(SLURMEnvironment(auto_requeue=False, requeue_signal=signum))
     trainer = L.Trainer(
         **plain["trainer"],
         logger=build_loggers(plain, run_name, group) or False,
         callbacks=[*build_callbacks(plain, run_dir), LoaderPositionCallback(), started],
-        plugins=[AtomicCheckpointIO()],
+        plugins=plugins,
         default_root_dir=run_dir,
     )
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt, weights_only=True)
@@ -209,6 +280,43 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
     if trainer.is_global_zero:
         print(f"Outputs: {run_dir} (checkpoints in {run_dir / 'checkpoints'})")
     return results
+
+
+_RESUME_REPLACES = ("ckpt_path=", "overwrite=", "hydra.run.dir=", "hydra.sweep.dir=")
+"""Overrides of the interrupted command that its resume command replaces or drops."""
+
+
+def resume_command() -> str:
+    """The command that continues this run (or, in a multirun, its sweep) where it stopped.
+
+    The interrupted command with ``hydra.run.dir=<this run's folder>`` (a multirun:
+    ``hydra.sweep.dir=<its sweep folder>``) and ``ckpt_path=last`` in place of its own
+    run folder, checkpoint and ``overwrite``. The command line is this process's own when
+    it is ``python -m vo.train``; a job run by another launcher's process (joblib,
+    submitit) gets a single-run command for its own folder, from its Hydra overrides.
+    """
+    hydra_cfg = HydraConfig.get()
+    if Path(sys.argv[0]).resolve() == Path(__file__).resolve():
+        args = sys.argv[1:]
+        multirun = hydra_cfg.mode == RunMode.MULTIRUN
+    else:
+        args = [*hydra_cfg.overrides.hydra, *hydra_cfg.overrides.task]
+        multirun = False
+    if multirun:
+        where = f"hydra.sweep.dir={hydra_cfg.sweep.dir}"
+    else:
+        where = f"hydra.run.dir={hydra_cfg.runtime.output_dir}"
+        args = [a for a in args if a not in ("-m", "--multirun", "hydra.mode=MULTIRUN")]
+    kept = [a for a in args if not a.lstrip("+~").startswith(_RESUME_REPLACES)]
+    return shlex.join(["python", "-m", "vo.train", *kept, where, "ckpt_path=last"])
+
+
+def _interrupted_line(stop: TrainingInterrupted) -> str:
+    """The one line a training stopped by a signal prints: what it saved, how it goes on."""
+    head = f"interrupted at step {stop.step} ({stop.signal_name}): saved {stop.path}"
+    if stop.requeued is not None:
+        return f"{head}; requeued SLURM job {stop.requeued}, which resumes from it"
+    return f"{head}; resume with: {resume_command()}"
 
 
 def _finite(results: dict[str, Any]) -> dict[str, Any]:

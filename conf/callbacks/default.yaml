@@ -33,3 +33,12 @@ weight_watch:
   # A part whose largest weight is below this is reported as collapsed (an empty mapping
   # takes vo.callbacks.COLLAPSED, the same 1e-6).
   threshold: 1.0e-6
+# Ctrl-C (SIGINT) and SIGTERM during training save checkpoints/last.ckpt at the step in
+# progress and stop with exit status 130 / 143, printing the command that resumes the run
+# (vo.callbacks.GracefulStop); under SLURM so does the requeue signal, which then requeues
+# the job, and the requeued job resumes from that checkpoint in the same run folder.
+interrupt:
+  # The signal SLURM sends ahead of a preemption or the time limit (sbatch
+  # --signal=SIGUSR1@90); null: the launcher's, SIGUSR2 under hydra/launcher=submitit_slurm
+  # (its SUBMITIT_PREEMPT_SIGNAL), else Lightning's SIGUSR1.
+  requeue_signal: null
