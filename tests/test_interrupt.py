@@ -91,13 +91,26 @@ def _logged_step(run_dir: Path) -> int:
 
 
 def _interrupt(
-    args: list[str], run_dir: Path, env: dict[str, str], signals: list[signal.Signals]
+    args: list[str],
+    run_dir: Path,
+    env: dict[str, str],
+    signals: list[signal.Signals],
+    group: bool = False,
 ) -> tuple[subprocess.CompletedProcess[str], int]:
     """Run ``python -m vo.train <args>``, send ``signals`` (in quick succession) once the
-    log passed step `PERIOD`, and return the finished process and the step logged then."""
+    log passed step `PERIOD`, and return the finished process and the step logged then.
+
+    With ``group``, the signals go to the process group, data-loader workers included, as
+    a terminal's Ctrl-C or SLURM's signals do."""
     command = [sys.executable, "-m", "vo.train", *args]
     proc = subprocess.Popen(
-        command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        command,
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=group,
     )
     deadline = time.monotonic() + 120
     while _logged_step(run_dir) <= PERIOD and proc.poll() is None:
@@ -105,7 +118,10 @@ def _interrupt(
         time.sleep(0.02)
     seen = _logged_step(run_dir)
     for signum in signals:
-        proc.send_signal(signum)
+        if group:
+            os.killpg(proc.pid, signum)
+        else:
+            proc.send_signal(signum)
     stdout, stderr = proc.communicate(timeout=120)
     return subprocess.CompletedProcess(command, proc.returncode, stdout, stderr), seen
 
@@ -128,16 +144,39 @@ def _stopped(proc: subprocess.CompletedProcess[str], seen: int, name: str) -> tu
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "signals",
-    [[signal.SIGINT], [signal.SIGTERM, signal.SIGTERM]],
-    ids=["sigint", "sigterm-twice"],
+    ("signals", "workers", "group"),
+    [
+        ([signal.SIGINT], 0, False),
+        # A terminal's Ctrl-C reaches the data loader's workers too.
+        ([signal.SIGINT], 2, True),
+        # kill <pid>, docker stop, Kubernetes: the main process only.
+        ([signal.SIGTERM, signal.SIGTERM], 2, False),
+        pytest.param(
+            [signal.SIGTERM],
+            2,
+            True,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="torch's DataLoader workers install their own SIGTERM handler and die "
+                "of it; they need a worker_init_fn that ignores SIGTERM (vo/data/datamodule.py)",
+            ),
+        ),
+    ],
+    ids=["sigint", "sigint-to-the-group", "sigterm-twice", "sigterm-to-the-group"],
 )
 def test_a_signal_saves_the_step_and_the_printed_command_resumes(
-    tmp_path: Path, cache: Path, whole: Path, signals: list[signal.Signals]
+    tmp_path: Path,
+    cache: Path,
+    whole: Path,
+    signals: list[signal.Signals],
+    workers: int,
+    group: bool,
 ) -> None:
     run_dir = tmp_path / "run"
-    args = [*TINY, *RUN, f"hydra.run.dir={run_dir}"]
-    proc, seen = _interrupt(args, run_dir, train_env(tmp_path, cache), signals)
+    loader = [f"data.num_workers={workers}", f"data.persistent_workers={workers > 0}"]
+    args = [*TINY, *RUN, *loader, f"hydra.run.dir={run_dir}"]
+    env = train_env(tmp_path, cache)
+    proc, seen = _interrupt(args, run_dir, env, signals, group=group)
     assert proc.returncode == 128 + signals[0], proc.stderr
     _, tail = _stopped(proc, seen, signals[0].name)
     assert tail.startswith("resume with: python -m vo.train ")

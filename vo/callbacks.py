@@ -293,8 +293,8 @@ class GracefulStop(Checkpoint):
     of ``hydra/launcher=submitit_slurm``), else with ``scontrol requeue <job id>`` from the
     first process, as Lightning's `SLURMEnvironment` would.
 
-    The handlers are in place from the first training step to the end of the fit; the
-    earlier ones are restored afterwards.
+    The handlers are in place from the start of the fit (before the data loaders' workers
+    start, which inherit them) to its end; `restore` puts the earlier ones back.
 
     Args:
         path: the checkpoint to write (``<run dir>/checkpoints/last.ckpt``).
@@ -318,16 +318,27 @@ class GracefulStop(Checkpoint):
         if self.received is None:
             self.received = signum
 
-    def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        # After Lightning's own handlers (registered after on_fit_start), which this
-        # replaces for the fit: Lightning's SIGTERM handler stops the loop (exit status 0)
-        # without saving, and its SLURM handler saves inside the signal's frame.
-        self.received = None
+    def _install(self) -> None:
         for signum in self.signals:
-            self._previous[signum] = signal.getsignal(signum)
+            self._previous.setdefault(signum, signal.getsignal(signum))
             signal.signal(signum, self._record)
 
-    def _restore(self) -> None:
+    def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        # Before Lightning creates the data loaders' iterators: their worker processes,
+        # which a terminal's Ctrl-C and SLURM signal too, fork with these handlers and
+        # keep working instead of dying (SIGINT) or being killed (SIGTERM).
+        self.received = None
+        self._install()
+
+    def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        # Again over Lightning's handlers, registered after on_fit_start: its SIGTERM
+        # handler stops the loop (exit status 0) without saving, and its SLURM handler
+        # saves inside the signal's frame.
+        self._install()
+
+    def restore(self) -> None:
+        """Put back the handlers that were there before the fit (`vo.train` calls it after
+        ``fit``: Lightning's own teardown reinstalls the ones it found, these)."""
         for signum, handler in self._previous.items():
             signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
         self._previous = {}
@@ -349,23 +360,18 @@ class GracefulStop(Checkpoint):
         signum = self._agreed(trainer)
         if signum is not None:
             self._stop(trainer, signum)
-        self._restore()
-
-    def on_exception(
-        self, trainer: L.Trainer, pl_module: L.LightningModule, exception: BaseException
-    ) -> None:
-        self._restore()
 
     def _stop(self, trainer: L.Trainer, signum: int) -> None:
         self.received = signum  # a DDP process that had no signal of its own
-        trainer.save_checkpoint(self.path)
+        # The whole training state (optimiser, loops, callbacks), as ModelCheckpoint saves it.
+        trainer.save_checkpoint(self.path, weights_only=False)
         requeued = None
         if signum == self.requeue:
             requeued = slurm_job_id()
             previous = self._previous.get(signum)
             if callable(previous):
                 # submitit's handler: stores the job's resubmission, requeues it and exits.
-                self._restore()
+                self.restore()
                 previous(signum, None)
             elif trainer.is_global_zero:
                 _scontrol_requeue(requeued)

@@ -34,6 +34,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from vo.callbacks import (
     AtomicCheckpointIO,
+    GracefulStop,
     TrainingInterrupted,
     TrainingStarted,
     build_callbacks,
@@ -258,7 +259,12 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
         plugins=plugins,
         default_root_dir=run_dir,
     )
-    trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt, weights_only=True)
+    try:
+        trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt, weights_only=True)
+    finally:
+        for callback in trainer.callbacks:
+            if isinstance(callback, GracefulStop):
+                callback.restore()
     results: dict[str, Any] = {}
     if plain.get("report", True) and not plain["trainer"].get("fast_dev_run"):
         # The fit's last validation is reused when it ran at the final step.
