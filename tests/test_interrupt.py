@@ -24,6 +24,9 @@ import torch
 
 from tests.commands import REPO, losses, run_module, train_env
 from tests.tiny import TINY
+from vo.callbacks import requeue_signal
+from vo.errors import ConfigError
+from vo.train import slurm_run_name
 
 STEPS = 12
 PERIOD = 4
@@ -232,3 +235,33 @@ def test_slurm_requeue_signal_saves_requeues_and_the_requeued_job_resumes(
     )
     _assert_same_weights(run_dir, whole)
     assert calls.read_text() == "requeue 4242\n"  # the finished job did not requeue
+
+
+def test_the_requeue_signal_is_the_launchers_unless_named(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("SUBMITIT_EXECUTOR", raising=False)
+    monkeypatch.delenv("SUBMITIT_PREEMPT_SIGNAL", raising=False)
+    assert requeue_signal(None) == signal.SIGUSR1  # Lightning's SLURMEnvironment default
+    assert requeue_signal("USR2") == requeue_signal("SIGUSR2") == signal.SIGUSR2
+    monkeypatch.setenv("SUBMITIT_EXECUTOR", "slurm")
+    assert requeue_signal(None) == signal.SIGUSR2  # submitit's default
+    monkeypatch.setenv("SUBMITIT_PREEMPT_SIGNAL", "TERM")
+    assert requeue_signal(None) == signal.SIGTERM
+    for bad in ("SIGKILL", "SIGNOPE", "usr1"):
+        with pytest.raises(ConfigError, match=f"requeue_signal={bad!r}"):
+            requeue_signal(bad)
+
+
+def test_the_run_folder_is_the_slurm_jobs(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("SLURM_ARRAY_JOB_ID", "SLURM_ARRAY_TASK_ID", *SLURM):
+        monkeypatch.delenv(name, raising=False)
+    assert slurm_run_name("2026-12-24_06-45-40") == "2026-12-24_06-45-40"
+    for name, value in SLURM.items():
+        monkeypatch.setenv(name, value)
+    assert slurm_run_name("2026-12-24_06-45-40") == "slurm-4242"
+    # A task of a job array is requeued (and named) as <array job>_<task>.
+    monkeypatch.setenv("SLURM_ARRAY_JOB_ID", "4200")
+    monkeypatch.setenv("SLURM_ARRAY_TASK_ID", "7")
+    assert slurm_run_name("x") == "slurm-4200_7"
+    # An interactive allocation (srun --pty bash) is not a job Lightning requeues.
+    monkeypatch.setenv("SLURM_JOB_NAME", "bash")
+    assert slurm_run_name("x") == "x"

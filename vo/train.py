@@ -64,7 +64,7 @@ def slurm_run_name(default: str) -> str:
     ``default``: the run folder's name (conf/train.yaml ``hydra.run.dir``). A requeued job
     keeps its id, so it finds the folder and checkpoint of its first start, and the
     processes of a multi-process job agree on the folder whatever their start times."""
-    if SLURMEnvironment.detect():
+    if SLURMEnvironment.detect() and "SLURM_JOB_ID" in os.environ:
         return f"slurm-{slurm_job_id()}"
     return default
 
@@ -298,20 +298,22 @@ def resume_command() -> str:
     The interrupted command with ``hydra.run.dir=<this run's folder>`` (a multirun:
     ``hydra.sweep.dir=<its sweep folder>``) and ``ckpt_path=last`` in place of its own
     run folder, checkpoint and ``overwrite``. The command line is this process's own when
-    it is ``python -m vo.train``; a job run by another launcher's process (joblib,
-    submitit) gets a single-run command for its own folder, from its Hydra overrides.
+    it is ``python -m vo.train`` or ``vo-train``; a job run by another launcher's process
+    (joblib, submitit) gets a single-run command for its own folder, from its Hydra
+    overrides.
     """
     hydra_cfg = HydraConfig.get()
-    if Path(sys.argv[0]).resolve() == Path(__file__).resolve():
+    entry = Path(sys.argv[0])
+    if entry.name == "vo-train" or entry.resolve() == Path(__file__).resolve():
         args = sys.argv[1:]
         multirun = hydra_cfg.mode == RunMode.MULTIRUN
     else:
         args = [*hydra_cfg.overrides.hydra, *hydra_cfg.overrides.task]
         multirun = False
     if multirun:
-        where = f"hydra.sweep.dir={hydra_cfg.sweep.dir}"
+        where = f"hydra.sweep.dir={Path(hydra_cfg.sweep.dir).absolute()}"
     else:
-        where = f"hydra.run.dir={hydra_cfg.runtime.output_dir}"
+        where = f"hydra.run.dir={Path(hydra_cfg.runtime.output_dir).absolute()}"
         args = [a for a in args if a not in ("-m", "--multirun", "hydra.mode=MULTIRUN")]
     kept = [a for a in args if not a.lstrip("+~").startswith(_RESUME_REPLACES)]
     return shlex.join(["python", "-m", "vo.train", *kept, where, "ckpt_path=last"])
