@@ -99,13 +99,15 @@ def _interrupt(
     env: dict[str, str],
     signals: list[signal.Signals],
     group: bool = False,
+    module: str | None = "vo.train",
 ) -> tuple[subprocess.CompletedProcess[str], int]:
-    """Run ``python -m vo.train <args>``, send ``signals`` (in quick succession) once the
-    log passed step `PERIOD`, and return the finished process and the step logged then.
+    """Run ``python -m <module> <args>`` (``python <args>`` without one), send ``signals``
+    (in quick succession) once the log passed step `PERIOD`, and return the finished
+    process and the step logged then.
 
     With ``group``, the signals go to the process group, data-loader workers included, as
     a terminal's Ctrl-C or SLURM's signals do."""
-    command = [sys.executable, "-m", "vo.train", *args]
+    command = [sys.executable, *(["-m", module] if module else []), *args]
     proc = subprocess.Popen(
         command,
         cwd=REPO,
@@ -235,6 +237,48 @@ def test_slurm_requeue_signal_saves_requeues_and_the_requeued_job_resumes(
     )
     _assert_same_weights(run_dir, whole)
     assert calls.read_text() == "requeue 4242\n"  # the finished job did not requeue
+
+
+SUBMITIT_LIKE = """
+import runpy, signal, sys
+from pathlib import Path
+
+calls = Path(sys.argv.pop(1))
+
+
+def checkpoint_and_try_requeue(signum, frame):
+    # What submitit's handler does: store the resubmission, requeue, then sys.exit(-1).
+    calls.write_text(f"resubmitted on {signal.Signals(signum).name}\\n")
+    sys.exit(-1)
+
+
+signal.signal(signal.SIGUSR2, checkpoint_and_try_requeue)
+runpy.run_module("vo.train", run_name="__main__", alter_sys=True)
+"""
+"""A submitit job's process as far as signals go: its requeue handler is installed before
+the task (the Hydra job) runs."""
+
+
+@pytest.mark.slow
+def test_in_a_submitit_job_the_save_comes_before_submitits_requeue(
+    tmp_path: Path, cache: Path
+) -> None:
+    wrapper = tmp_path / "submitit_like.py"
+    wrapper.write_text(SUBMITIT_LIKE)
+    calls, scontrol = tmp_path / "submitit.calls", tmp_path / "bin" / "scontrol"
+    scontrol.parent.mkdir()
+    scontrol.write_text(f'#!/bin/sh\necho "$@" >> {tmp_path / "scontrol.calls"}\n')
+    scontrol.chmod(0o755)
+    path = f"{scontrol.parent}{os.pathsep}{os.environ['PATH']}"
+    env = {**train_env(tmp_path, cache), **SLURM, "SUBMITIT_EXECUTOR": "slurm", "PATH": path}
+    run_dir = tmp_path / "run"
+    args = [str(wrapper), str(calls), *TINY, *RUN, f"hydra.run.dir={run_dir}"]
+    proc, seen = _interrupt(args, run_dir, env, [signal.SIGUSR2], module=None)
+    assert proc.returncode == 128 + signal.SIGUSR2, proc.stderr
+    _, tail = _stopped(proc, seen, "SIGUSR2")
+    assert tail == "requeued SLURM job 4242, which resumes from it"
+    assert calls.read_text() == "resubmitted on SIGUSR2\n"
+    assert not (tmp_path / "scontrol.calls").exists()  # submitit requeued, not vo
 
 
 def test_the_requeue_signal_is_the_launchers_unless_named(monkeypatch: pytest.MonkeyPatch) -> None:

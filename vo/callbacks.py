@@ -18,6 +18,7 @@ to zero (a network that can only predict its biases).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import random
@@ -370,9 +371,12 @@ class GracefulStop(Checkpoint):
             requeued = slurm_job_id()
             previous = self._previous.get(signum)
             if callable(previous):
-                # submitit's handler: stores the job's resubmission, requeues it and exits.
+                # submitit's handler: stores the job's resubmission and requeues it, then
+                # exits, which TrainingInterrupted does here too (with the line vo.train
+                # prints). An error (submitit refusing to requeue) propagates.
                 self.restore()
-                previous(signum, None)
+                with contextlib.suppress(SystemExit):
+                    previous(signum, None)
             elif trainer.is_global_zero:
                 _scontrol_requeue(requeued)
         raise TrainingInterrupted(signum, trainer.global_step, self.path, requeued)
