@@ -39,7 +39,6 @@ from vo.callbacks import (
     TrainingStarted,
     build_callbacks,
     build_loggers,
-    requeue_signal,
     run_tags,
     slurm_job_id,
 )
@@ -217,16 +216,17 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
     run_dir = folder.path
     run_name, group = _run_identity(run_dir)
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
-    ckpt = resolve_checkpoint(plain.get("ckpt_path"), folder, start_if_fresh=multirun)
     restarts = requeued()
-    if ckpt is None and plain.get("ckpt_path") is None and restarts:
+    last = run_dir / "checkpoints" / "last.ckpt"
+    if restarts and last.is_file():
         # A requeued SLURM job reruns its command: it continues its own run (the folder is
-        # the job's, conf/train.yaml), from the checkpoint its requeue signal saved.
-        last = run_dir / "checkpoints" / "last.ckpt"
-        if last.is_file():
-            log.info("requeued SLURM job (restart %d): resuming from %s", restarts, last)
-            ckpt = last
-        elif existing_outputs(run_dir, TRAIN_OUTPUTS):
+        # the job's, conf/train.yaml) from the checkpoint of its stop, whatever ckpt_path
+        # the command names (where its first start began).
+        log.info("requeued SLURM job (restart %d): resuming from %s", restarts, last)
+        ckpt = last
+    else:
+        ckpt = resolve_checkpoint(plain.get("ckpt_path"), folder, start_if_fresh=multirun)
+        if restarts and ckpt is None and existing_outputs(run_dir, TRAIN_OUTPUTS):
             log.warning(
                 "requeued SLURM job (restart %d): %s holds no checkpoint; training afresh",
                 restarts,
@@ -244,27 +244,25 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
     module = VOModule(plain)
     if ckpt is not None:
         check_resume(ckpt, plain, module.state_dict())
+    callbacks = [*build_callbacks(plain, run_dir), LoaderPositionCallback(), started]
+    stop = next(c for c in callbacks if isinstance(c, GracefulStop))
     plugins: list[Any] = [AtomicCheckpointIO()]
-    if SLURMEnvironment.detect():
-        # Lightning's SLURM support (ranks, addresses) with its requeue handler off: that
-        # handler saves inside the signal's frame, mid-step; vo.callbacks.GracefulStop saves
+    if stop.requeue is not None:
+        # Under SLURM: Lightning's SLURM support (ranks, addresses) with its requeue
+        # handler off, which saves inside the signal's frame, mid-step; GracefulStop saves
         # at the step's end and requeues.
-        interrupt = (plain.get("callbacks") or {}).get("interrupt") or {}
-        signum = requeue_signal(interrupt.get("requeue_signal"))
-        plugins.append(SLURMEnvironment(auto_requeue=False, requeue_signal=signum))
+        plugins.append(SLURMEnvironment(auto_requeue=False, requeue_signal=stop.requeue))
     trainer = L.Trainer(
         **plain["trainer"],
         logger=build_loggers(plain, run_name, group) or False,
-        callbacks=[*build_callbacks(plain, run_dir), LoaderPositionCallback(), started],
+        callbacks=callbacks,
         plugins=plugins,
         default_root_dir=run_dir,
     )
     try:
         trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt, weights_only=True)
     finally:
-        for callback in trainer.callbacks:
-            if isinstance(callback, GracefulStop):
-                callback.restore()
+        stop.restore()
     results: dict[str, Any] = {}
     if plain.get("report", True) and not plain["trainer"].get("fast_dev_run"):
         # The fit's last validation is reused when it ran at the final step.
