@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import logging
 import os
+import signal
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ import lightning as L
 import numpy as np
 import torch
 import torch.distributed as dist
+from lightning.fabric.utilities.seed import pl_worker_init_function
 from omegaconf import DictConfig, OmegaConf
 from scipy.spatial.transform import Rotation
 from torch.utils.data import DataLoader, DistributedSampler
@@ -190,6 +192,30 @@ def _with_priors_node(cfg: dict[str, Any]) -> dict[str, Any]:
     if legacy:
         cfg[PRIORS] = legacy
     return cfg
+
+
+class WorkerStart:
+    """The start of a data-loader worker: it leaves SIGTERM to the main process, then seeds
+    itself as Lightning would (``seed_everything(workers=True)``; Lightning adds its own
+    ``worker_init_fn`` only to loaders without one).
+
+    A SIGTERM sent to the whole process group (a scheduler's, ``kill -TERM -<pgid>``) would
+    otherwise kill the worker (PyTorch's worker handler dies of a SIGTERM its parent did not
+    send) and the training would stop on a dead loader instead of saving
+    (`vo.training.callbacks.GracefulStop`). The main process still ends its workers through
+    the loader's queues, and a worker exits when its parent dies.
+
+    Args:
+        rank: the process's global rank (Lightning's worker seeds depend on it).
+    """
+
+    def __init__(self, rank: int = 0) -> None:
+        self.rank = rank
+
+    def __call__(self, worker_id: int) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if int(os.environ.get("PL_SEED_WORKERS", 0)):
+            pl_worker_init_function(worker_id, rank=self.rank)
 
 
 class VODataModule(L.LightningDataModule):
@@ -459,6 +485,9 @@ class VODataModule(L.LightningDataModule):
             # Pinning needs an accelerator; without one it only makes PyTorch warn.
             pin_memory=self.pin_memory and torch.cuda.is_available(),
             persistent_workers=self.persistent_workers and workers > 0,
+            worker_init_fn=WorkerStart(self.trainer.global_rank if self.trainer else 0)
+            if workers > 0
+            else None,
             **kwargs,
         )
 
