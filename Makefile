@@ -20,12 +20,18 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install -e ".[dev,launchers]"
 	touch $@
 
+# The test set-up adds the viewer extra (rerun-sdk, ~500 MB), so that the recording's tests
+# run in CI; `make run` and a plain install stay without it.
+$(VENV)/.viewer: $(VENV)/.installed
+	$(BIN)/python -m pip install -e ".[viewer]"
+	touch $@
+
 venv: $(VENV)/.installed
 
 run: venv
 	$(BIN)/python -m vo.train
 
-test: venv
+test: venv $(VENV)/.viewer
 	$(BIN)/python -m pytest -n 2
 
 lint: venv

@@ -45,6 +45,9 @@ label: Ours
 plots: true
 # Show a progress bar per sequence.
 progress: true
+# Also write recording.rrd, every sequence frame by frame for a 3-D viewer: null (none) or
+# rerun (`rerun recording.rrd` opens it; needs `pip install -e ".[viewer]"`).
+viewer: null
 
 hydra:
   # No .hydra/ folder: a second evaluation into the same run folder would rewrite it before

@@ -25,7 +25,9 @@ The run folder (``hydra.run.dir``) receives, and an evaluation never overwrites:
   `vo.report.summary_table`;
 - ``plots/<seq>_trajectory.png`` (top view) and ``plots/<seq>_drift_length.png`` /
   ``_drift_speed.png`` where a segment bin has the devkit's 3 segments of 100 m or more
-  (``all_drift_*.png`` pools the sequences); ``metrics.json`` says why a plot was skipped.
+  (``all_drift_*.png`` pools the sequences); ``metrics.json`` says why a plot was skipped;
+- ``recording.rrd`` with ``viewer=rerun``: every sequence frame by frame for rerun's viewer
+  (`vo.evaluation.recording`; the ``viewer`` extra).
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ from __future__ import annotations
 import copy
 import json
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -47,10 +50,13 @@ from vo import scoring
 from vo.checkpoints import load_module
 from vo.config import to_plain, validate
 from vo.data.datamodule import VODataModule
+from vo.data.images import scale_intrinsics
+from vo.data.windows import WindowDataset
 from vo.errors import ConfigError, reports_errors
 from vo.evalfiles import drift_plots, write_scored, write_unscored
+from vo.evaluation import recording
 from vo.files import atomic_write_text, existing_outputs
-from vo.inference import resolve_device, sequence_estimates
+from vo.inference import TracedNetwork, resolve_device, sequence_estimates
 from vo.metrics import ALIGNMENTS
 from vo.posefile import POSE_FORMATS
 from vo.report import results_table, summary_table, unscored_line
@@ -61,11 +67,14 @@ log = logging.getLogger(__name__)
 KEPT_FROM_CHECKPOINT = ("seq_len", "stride", "height", "width", "mean", "std")
 """Data keys that describe how the network was trained; a chosen data group keeps them."""
 
-OUTPUTS = ("config.yaml", "metrics.json", "table.md", "trajectories", "plots")
+OUTPUTS = ("config.yaml", "metrics.json", "table.md", "trajectories", "plots", recording.FILE)
 """What an evaluation writes into its run folder; any of them there means an earlier one."""
 
 FORMATS = ("auto", *POSE_FORMATS.names())
 """Values of ``format``: the dataset's own, or either file format."""
+
+FRAMES_READ = 64
+"""Frames read at a time for the recording's images (bounds the memory they take)."""
 
 
 def data_overrides(overrides: Sequence[str]) -> set[str]:
@@ -124,6 +133,15 @@ def _eval_settings(plain: Mapping[str, Any]) -> None:
             raise ConfigError(f"{key}={plain[key]!r}: expected true or false")
 
 
+def network_frames(
+    dataset: WindowDataset, number: int, frame_idx: np.ndarray
+) -> Iterator[np.ndarray]:
+    """Frames ``frame_idx`` of sequence ``number`` as the network saw them: ``(H, W, C)``
+    uint8 at its input size, in order (the recording's images)."""
+    for start in range(0, len(frame_idx), FRAMES_READ):
+        yield from dataset.frames(number, frame_idx[start : start + FRAMES_READ])
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Run one evaluation described by a composed ``eval.yaml``; return ``metrics.json``."""
     hydra_cfg = HydraConfig.get()
@@ -136,6 +154,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         )
     plain = to_plain(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "data"]))
     _eval_settings(plain)
+    # Before anything is written: a missing viewer extra stops the run here.
+    viewer = recording.check_viewer(plain["viewer"])
     device = resolve_device(plain["device"])
     module = load_module(plain["ckpt_path"], device)
     trained = module.cfg["data"]
@@ -156,25 +176,36 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     if datamodule.streamed and not asked:
         log.info("data=%s is read in order: running it frame by frame", data_cfg["name"])
     streaming = asked or datamodule.streamed
-    stream = (
-        StreamingVO(module.net, datamodule.seq_len, plain["carry_state"]) if streaming else None
-    )
+    # Traced only for a recording: a plain evaluation copies nothing of the memory's work.
+    net = TracedNetwork(module.net) if viewer else module.net
+    stream = StreamingVO(net, datamodule.seq_len, plain["carry_state"]) if streaming else None
     per_seq: dict[str, dict[str, Any]] = {}
     scored: dict[str, tuple[np.ndarray, scoring.SequenceScore]] = {}
+    records: list[recording.SequenceRecord] = []
     estimates = sequence_estimates(
-        module.net, datamodule, split, device, plain["batch_size"], stream, plain["progress"]
+        net, datamodule, split, device, plain["batch_size"], stream, plain["progress"]
     )
-    for seq, frame_idx, est in estimates:
+    for number, (seq, frame_idx, est, trace) in enumerate(estimates):
         stamps, name = seq.stamps[frame_idx], seq.name
-        if seq.poses is None:
+        gt = None if seq.poses is None else seq.poses[frame_idx]
+        if gt is None:
             per_seq[name] = write_unscored(run_dir, name, fmt, plane, stamps, est, plots)
-            continue
-        gt = seq.poses[frame_idx]
-        est = gt[0] @ est  # start on the ground truth, so that files and plots overlay
-        per_seq[name], score = write_scored(
-            run_dir, name, fmt, plane, stamps, gt, est, align, plots, plain["rpe_seconds"]
-        )
-        scored[name] = (gt, stamps, score)
+        else:
+            est = gt[0] @ est  # start on the ground truth, so that files and plots overlay
+            per_seq[name], score = write_scored(
+                run_dir, name, fmt, plane, stamps, gt, est, align, plots, plain["rpe_seconds"]
+            )
+            scored[name] = (gt, stamps, score)
+        if viewer:
+            intrinsics = scale_intrinsics(seq.intrinsics, seq.image_size, size)
+            images = partial(network_frames, datamodule.dataset(split), number, frame_idx)
+            records.append(
+                recording.SequenceRecord(
+                    name, frame_idx, stamps, est, gt, intrinsics, images, trace
+                )
+            )
+    if viewer:
+        recording.write_recording(run_dir / recording.FILE, records, plane)
     metrics: dict[str, Any] = {
         "checkpoint": str(Path(plain["ckpt_path"]).resolve()),
         "split": split,
