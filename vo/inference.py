@@ -94,7 +94,7 @@ class TracedNetwork(BeyondTrackingNet):
                 MemoryCall(
                     fresh=state.memory is None,
                     stored=output.stored.cpu().numpy(),
-                    attention=output.attention.float().cpu().numpy(),
+                    attention=output.attention.detach().float().cpu().numpy(),
                     mask=output.memory_mask.cpu().numpy(),
                 )
             )
