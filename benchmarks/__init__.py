@@ -3,7 +3,8 @@
 ``harness`` (run options, timing, machine, configs), ``model`` (training step and its
 stages), ``precision`` (float32 / bf16 / channels-last), ``data`` (loaders against the
 model's consumption), ``streaming`` (per-frame cost and memory of a long stream),
-``metrics`` (metric timings beside evo), ``synthetic`` (the data generator), ``runner``
+``recording`` (evaluation with and without ``viewer=rerun``), ``metrics`` (metric timings
+beside evo), ``synthetic`` (the data generator), ``runner``
 (the sections, by name and in order), ``cli`` (``tools/bench.py``), ``profile``
 (``--profile``), and ``train_check`` with ``gpu_report`` (``tools/gpu_check.sh``).
 

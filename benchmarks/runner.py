@@ -70,6 +70,13 @@ def _streaming(options: RunOptions, earlier: Mapping[str, list[Record]]) -> Iter
     return bench_streaming(options)
 
 
+@_section("recording", "evaluation with and without viewer=rerun's recording, interleaved")
+def _recording(options: RunOptions, earlier: Mapping[str, list[Record]]) -> Iterable[Record]:
+    from benchmarks.recording import bench_recording
+
+    return bench_recording(options)
+
+
 @_section("metrics", "KITTI drift, ATE and RPE beside evo; the metrics CLI's start-up")
 def _metrics(options: RunOptions, earlier: Mapping[str, list[Record]]) -> Iterator[Record]:
     from benchmarks.metrics import bench_metrics, bench_metrics_cli

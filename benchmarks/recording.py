@@ -1,0 +1,137 @@
+"""What ``viewer=rerun`` costs an evaluation: `vo.eval.evaluate` with and without it.
+
+An untrained network of the default run (``conf/train.yaml``: the full model, synthetic
+data at 128x384; quick: `QUICK_OVERRIDES` on three 16-frame sequences) is saved as a
+checkpoint and evaluated in this process on its test split, with the eval defaults (plots
+on), alternately without and with ``viewer=rerun`` (interleaved: a drift in the machine's
+load hits both alike), each run into a fresh run folder. The first pair is the warm-up (it
+builds the synthetic data on first use); each later run is timed whole, from composing its
+config to its last file. The target (issue 29): the recording adds at most 20 % to the
+evaluation's time.
+
+The default run's data are generated into the usual cache (``VO_CACHE_DIR`` or
+``~/.cache/vo``) once; quick runs use a temporary folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import io
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from hydra import compose, initialize_config_module
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import OmegaConf, open_dict
+
+from benchmarks.harness import RunOptions, environment
+from benchmarks.model import QUICK_OVERRIDES
+from vo.config import to_plain
+
+REPEATS = 3
+"""Timed runs of each variant (after the warm-up pair); quick: 1."""
+
+TARGET = 0.20
+"""The recording may add at most this share of the evaluation's time."""
+
+QUICK_DATA = ["data.sequences=3", "data.frames=16", "data.held_out=1", "data.num_workers=0"]
+"""Quick mode's synthetic data: one 16-frame test sequence."""
+
+
+def save_checkpoint(path: Path, overrides: list[str]) -> Path:
+    """An untrained `vo.module.VOModule` of ``conf/train.yaml`` with ``overrides``, saved
+    as `vo.train` saves checkpoints (what `vo.checkpoints.load_module` reads)."""
+    from vo.module import VOModule  # imports Lightning
+
+    with initialize_config_module("vo.conf", version_base="1.3"):
+        cfg = to_plain(compose("train", overrides=[*overrides, f"paths.output_dir={path.parent}"]))
+    torch.manual_seed(0)
+    module = VOModule(cfg)
+    torch.save({"state_dict": module.state_dict(), "hyper_parameters": {"cfg": cfg}}, path)
+    return path
+
+
+def evaluate_seconds(checkpoint: Path, run_dir: Path, viewer: str, device: str) -> float:
+    """Seconds of one `vo.eval.evaluate` run into ``run_dir`` as ``python -m vo.eval`` would
+    run it (its printed tables discarded: this benchmark's stdout is its records)."""
+    from vo.eval import evaluate
+
+    start = time.perf_counter()
+    overrides = [
+        f"ckpt_path={checkpoint}",
+        f"hydra.run.dir={run_dir}",
+        "progress=false",
+        f"device={device}",
+        f"viewer={viewer}",
+    ]
+    with initialize_config_module("vo.conf", version_base="1.3"):
+        cfg = compose("eval", overrides=overrides, return_hydra_config=True)
+    # What @hydra.main sets before the task runs: the run folder and the Hydra config.
+    with open_dict(cfg):
+        cfg.hydra.runtime.output_dir = str(run_dir)
+    HydraConfig.instance().set_config(cfg)
+    task = OmegaConf.masked_copy(cfg, [key for key in cfg if key != "hydra"])
+    run_dir.mkdir(parents=True)
+    with contextlib.redirect_stdout(io.StringIO()):
+        evaluate(task)
+    return time.perf_counter() - start
+
+
+def bench_recording(options: RunOptions) -> list[dict[str, Any]]:
+    """One record: the evaluation's seconds with and without the recording, and the ratio."""
+    if importlib.util.find_spec("rerun") is None:
+        return [
+            {
+                "bench": "recording",
+                "skipped": 'rerun is not installed: pip install -e ".[viewer]"',
+            }
+        ]
+    device = options.torch_device
+    repeats = 1 if options.quick else REPEATS
+    with tempfile.TemporaryDirectory(prefix="vo-bench-recording-") as tmp:
+        work = Path(tmp)
+        overrides = [*QUICK_OVERRIDES, *QUICK_DATA] if options.quick else []
+        if options.quick:
+            overrides.append(f"paths.cache_dir={work / 'cache'}")
+        checkpoint = save_checkpoint(work / "untrained.ckpt", overrides)
+        seconds: dict[str, list[float]] = {"null": [], "rerun": []}
+        for run in range(repeats + 1):
+            for viewer, times in seconds.items():
+                folder = work / f"{viewer}_{run}"
+                took = evaluate_seconds(checkpoint, folder, viewer, options.device)
+                if run > 0:  # the first pair warms up (and builds the data)
+                    times.append(took)
+        recording = work / f"rerun_{repeats}" / "recording.rrd"
+        size_mb = recording.stat().st_size / 2**20
+    plain, recorded = (statistics.median(seconds[v]) for v in ("null", "rerun"))
+    ratio = recorded / plain
+    return [
+        {
+            "bench": "recording",
+            "config": {
+                "overrides": overrides,
+                "repeats": repeats,
+                "options": options.record(),
+            },
+            "env": environment(device),
+            "seconds_without": {
+                "median_s": round(plain, 3),
+                "min_s": round(min(seconds["null"]), 3),
+                "max_s": round(max(seconds["null"]), 3),
+            },
+            "seconds_with_recording": {
+                "median_s": round(recorded, 3),
+                "min_s": round(min(seconds["rerun"]), 3),
+                "max_s": round(max(seconds["rerun"]), 3),
+            },
+            "with_over_without": round(ratio, 4),
+            "recording_mb": round(size_mb, 2),
+            "target": f"the recording adds at most {TARGET:.0%} to the evaluation",
+            "met": bool(ratio <= 1 + TARGET),
+        }
+    ]
