@@ -7,7 +7,10 @@ on), alternately without and with ``viewer=rerun`` (interleaved: a drift in the 
 load hits both alike), each run into a fresh run folder. The first pair is the warm-up (it
 builds the synthetic data on first use); each later run is timed whole, from composing its
 config to its last file. The target (issue 29): the recording adds at most 20 % to the
-evaluation's time.
+evaluation's time. In this process ``rerun`` is imported once, in the warm-up; what a
+``python -m vo.eval ... viewer=rerun`` command pays for it once more is ``import_s``: the
+median extra seconds of a fresh ``python -c "import vo.eval, rerun"`` over ``python -c
+"import vo.eval"`` (interleaved, `IMPORT_REPEATS` pairs).
 
 The default run's data are generated into the usual cache (``VO_CACHE_DIR`` or
 ``~/.cache/vo``) once; quick runs use a temporary folder.
@@ -19,6 +22,8 @@ import contextlib
 import importlib.util
 import io
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -33,11 +38,14 @@ from benchmarks.harness import RunOptions, environment
 from benchmarks.model import QUICK_OVERRIDES
 from vo.config import to_plain
 
-REPEATS = 3
+REPEATS = 5
 """Timed runs of each variant (after the warm-up pair); quick: 1."""
 
 TARGET = 0.20
 """The recording may add at most this share of the evaluation's time."""
+
+IMPORT_REPEATS = 3
+"""Pairs of fresh interpreters timed for ``import_s``; quick: 1."""
 
 QUICK_DATA = ["data.sequences=3", "data.frames=16", "data.held_out=1", "data.num_workers=0"]
 """Quick mode's synthetic data: one 16-frame test sequence."""
@@ -80,6 +88,20 @@ def evaluate_seconds(checkpoint: Path, run_dir: Path, viewer: str, device: str) 
     with contextlib.redirect_stdout(io.StringIO()):
         evaluate(task)
     return time.perf_counter() - start
+
+
+def import_seconds(repeats: int) -> float:
+    """Median extra seconds a fresh interpreter takes to import rerun beside `vo.eval`,
+    over ``repeats`` interleaved pairs."""
+    extra = []
+    for _ in range(repeats):
+        took = {}
+        for code in ("import vo.eval", "import vo.eval, rerun"):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], check=True)
+            took[code] = time.perf_counter() - start
+        extra.append(took["import vo.eval, rerun"] - took["import vo.eval"])
+    return statistics.median(extra)
 
 
 def bench_recording(options: RunOptions) -> list[dict[str, Any]]:
@@ -131,6 +153,7 @@ def bench_recording(options: RunOptions) -> list[dict[str, Any]]:
             },
             "with_over_without": round(ratio, 4),
             "recording_mb": round(size_mb, 2),
+            "import_s": round(import_seconds(1 if options.quick else IMPORT_REPEATS), 3),
             "target": f"the recording adds at most {TARGET:.0%} to the evaluation",
             "met": bool(ratio <= 1 + TARGET),
         }

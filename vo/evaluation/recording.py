@@ -187,10 +187,16 @@ def log_sequence(rr: ModuleType, rec: Any, record: SequenceRecord) -> None:
         times,
         rr.Transform3D.columns(translation=positions, mat3x3=record.estimate[:, :3, :3]),
     )
-    images = [_jpeg(image) for image in record.images()]
-    if len(images) != frames:
-        raise ValueError(f"sequence {seq}: {len(images)} images for {frames} frames")
-    height, width = cv2.imdecode(np.frombuffer(images[0], np.uint8), cv2.IMREAD_GRAYSCALE).shape
+    images, sizes = [], set()
+    for image in record.images():
+        sizes.add(image.shape[:2])
+        images.append(_jpeg(image))
+    if len(images) != frames or len(sizes) != 1:
+        raise ValueError(
+            f"sequence {seq}: {len(images)} images of sizes {sorted(sizes)} for {frames} "
+            "frames; expected one image per frame, all of one size"
+        )
+    ((height, width),) = sizes
     rec.log(
         f"world/{seq}/camera/image",
         rr.Pinhole(
