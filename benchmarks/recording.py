@@ -6,7 +6,8 @@ checkpoint and evaluated in this process on its test split, with the eval defaul
 on), alternately without and with ``viewer=rerun`` (interleaved: a drift in the machine's
 load hits both alike), each run into a fresh run folder. The first pair is the warm-up (it
 builds the synthetic data on first use); each later run is timed whole, from composing its
-config to its last file. The target (issue 29): the recording adds at most 20 % to the
+config to its last file; the record gives the ratio of the medians and, for a machine
+shared with other work, of the minima. The target (issue 29): the recording adds at most 20 % to the
 evaluation's time. In this process ``rerun`` is imported once, in the warm-up; what a
 ``python -m vo.eval ... viewer=rerun`` command pays for it once more is ``import_s``: the
 median extra seconds of a fresh ``python -c "import vo.eval, rerun"`` over ``python -c
@@ -152,6 +153,9 @@ def bench_recording(options: RunOptions) -> list[dict[str, Any]]:
                 "max_s": round(max(seconds["rerun"]), 3),
             },
             "with_over_without": round(ratio, 4),
+            # Other work on the machine only ever adds time: on a shared machine the
+            # fastest runs are the least disturbed.
+            "min_with_over_min_without": round(min(seconds["rerun"]) / min(seconds["null"]), 4),
             "recording_mb": round(size_mb, 2),
             "import_s": round(import_seconds(1 if options.quick else IMPORT_REPEATS), 3),
             "target": f"the recording adds at most {TARGET:.0%} to the evaluation",

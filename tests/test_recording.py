@@ -209,14 +209,14 @@ def test_a_video_records_every_frame_streamed(checkpoint: Path, tmp_path: Path) 
     assert np.allclose(seconds, tum.stamps, atol=1e-6)  # the video's own timestamps
 
 
-def a_record(hard: np.ndarray | None, images: Any = None) -> SequenceRecord:
+def a_record(hard: np.ndarray | None, images: Any = None, name: str = "s") -> SequenceRecord:
     frames = 5
     poses = np.tile(np.eye(4), (frames, 1, 1))
     poses[:, 0, 3] = np.arange(frames)
     intrinsics = np.array([[50.0, 0, 47.5], [0, 50.0, 31.5], [0, 0, 1]])
     picture = np.zeros((64, 96, 3), np.uint8)
     return SequenceRecord(
-        "s",
+        name,
         np.arange(0, 2 * frames, 2),
         np.arange(frames) * 0.1,
         poses,
@@ -236,6 +236,14 @@ def test_hard_frames_are_marked_on_the_time_line(tmp_path: Path) -> None:
     assert columns["/events/s/hard"]["frame"] == [2, 8]
     texts = columns["/events/s/hard"]["TextLog:text"]
     assert texts == [["hard frame 2: 3"], ["hard frame 8: 1"]]
+
+
+def test_a_recording_of_several_sequences_reads_back_whole(tmp_path: Path) -> None:
+    rerun()
+    records = [a_record(None, name=name) for name in ("a", "b", "c")]
+    _, columns = read_back(write_recording(tmp_path / "r.rrd", records, "xz"))
+    for name in ("a", "b", "c"):
+        assert columns[f"/world/{name}/camera/image"]["frame"] == [0, 2, 4, 6, 8]
 
 
 def test_a_failed_recording_leaves_no_file_and_an_earlier_one_is_kept(tmp_path: Path) -> None:

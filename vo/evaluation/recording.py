@@ -29,6 +29,8 @@ never over an earlier one), so a crash leaves no partial ``recording.rrd``.
 from __future__ import annotations
 
 import importlib
+import os
+import shutil
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -277,15 +279,26 @@ def write_recording(
     path = Path(path)
 
     def write(handle: BinaryIO) -> None:
-        rec = rr.RecordingStream(application_id)
-        stream = rec.binary_stream()
-        rec.log("world", getattr(rr.ViewCoordinates, WORLD_AXES[plane]), static=True)
-        for record in records:
-            log_sequence(rr, rec, record)
-            # Drained per sequence: the stream buffers everything not read.
-            handle.write(stream.read(flush=True) or b"")
-        rec.disconnect()
-        handle.write(stream.read(flush=True) or b"")
+        # rerun writes the file itself (its footer indexes the chunks: a binary stream
+        # drained more than once gives a file that fails its CRC), into a sibling that is
+        # then copied into the atomic write's handle, so memory stays at one sequence.
+        import tempfile
 
+        fd, scratch = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".rrd")
+        os.close(fd)
+        try:
+            rec = rr.RecordingStream(application_id)
+            rec.save(scratch)
+            rec.log("world", getattr(rr.ViewCoordinates, WORLD_AXES[plane]), static=True)
+            for record in records:
+                log_sequence(rr, rec, record)
+            rec.flush()
+            rec.disconnect()  # closes the file sink: the footer is written
+            with open(scratch, "rb") as source:
+                shutil.copyfileobj(source, handle)
+        finally:
+            Path(scratch).unlink(missing_ok=True)
+
+    path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, write)
     return path
