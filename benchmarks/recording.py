@@ -7,7 +7,9 @@ on), alternately without and with ``viewer=rerun`` (interleaved: a drift in the 
 load hits both alike), each run into a fresh run folder. The first pair is the warm-up (it
 builds the synthetic data on first use); each later run is timed whole, from composing its
 config to its last file; the record gives the ratio of the medians and, for a machine
-shared with other work, of the minima. The target (issue 29): the recording adds at most 20 % to the
+shared with other work, of the minima, and the recording step alone
+(`vo.evaluation.recording.write_recording`, timed around each call) against the fastest
+evaluation without it. The target (issue 29): the recording adds at most 20 % to the
 evaluation's time. In this process ``rerun`` is imported once, in the warm-up; what a
 ``python -m vo.eval ... viewer=rerun`` command pays for it once more is ``import_s``: the
 median extra seconds of a fresh ``python -c "import vo.eval, rerun"`` over ``python -c
@@ -27,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +66,28 @@ def save_checkpoint(path: Path, overrides: list[str]) -> Path:
     module = VOModule(cfg)
     torch.save({"state_dict": module.state_dict(), "hyper_parameters": {"cfg": cfg}}, path)
     return path
+
+
+@contextlib.contextmanager
+def timing_recordings(into: list[float]) -> Iterator[None]:
+    """Append the seconds of every `vo.evaluation.recording.write_recording` call (the
+    recording step alone: reading the frames again, encoding, writing) to ``into``."""
+    from vo.evaluation import recording
+
+    write = recording.write_recording
+
+    def timed(*args: Any, **kwargs: Any) -> Path:
+        start = time.perf_counter()
+        try:
+            return write(*args, **kwargs)
+        finally:
+            into.append(time.perf_counter() - start)
+
+    recording.write_recording = timed
+    try:
+        yield
+    finally:
+        recording.write_recording = write
 
 
 def evaluate_seconds(checkpoint: Path, run_dir: Path, viewer: str, device: str) -> float:
@@ -123,12 +148,14 @@ def bench_recording(options: RunOptions) -> list[dict[str, Any]]:
             overrides.append(f"paths.cache_dir={work / 'cache'}")
         checkpoint = save_checkpoint(work / "untrained.ckpt", overrides)
         seconds: dict[str, list[float]] = {"null": [], "rerun": []}
-        for run in range(repeats + 1):
-            for viewer, times in seconds.items():
-                folder = work / f"{viewer}_{run}"
-                took = evaluate_seconds(checkpoint, folder, viewer, options.device)
-                if run > 0:  # the first pair warms up (and builds the data)
-                    times.append(took)
+        steps: list[float] = []
+        with timing_recordings(steps):
+            for run in range(repeats + 1):
+                for viewer, times in seconds.items():
+                    folder = work / f"{viewer}_{run}"
+                    took = evaluate_seconds(checkpoint, folder, viewer, options.device)
+                    if run > 0:  # the first pair warms up (and builds the data)
+                        times.append(took)
         recording = work / f"rerun_{repeats}" / "recording.rrd"
         size_mb = recording.stat().st_size / 2**20
     plain, recorded = (statistics.median(seconds[v]) for v in ("null", "rerun"))
@@ -156,6 +183,9 @@ def bench_recording(options: RunOptions) -> list[dict[str, Any]]:
             # Other work on the machine only ever adds time: on a shared machine the
             # fastest runs are the least disturbed.
             "min_with_over_min_without": round(min(seconds["rerun"]) / min(seconds["null"]), 4),
+            # The recording step alone, against the fastest evaluation without it.
+            "recording_step_s": round(statistics.median(steps[1:]), 3),
+            "step_over_min_without": round(statistics.median(steps[1:]) / min(seconds["null"]), 4),
             "recording_mb": round(size_mb, 2),
             "import_s": round(import_seconds(1 if options.quick else IMPORT_REPEATS), 3),
             "target": f"the recording adds at most {TARGET:.0%} to the evaluation",
