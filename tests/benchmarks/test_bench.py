@@ -303,7 +303,7 @@ def test_help_lists_every_section_with_its_description(
 
 
 def test_sections_run_in_their_fixed_order() -> None:
-    assert ORDER == ("model", "precision", "data", "streaming", "metrics", "synthetic")
+    assert ORDER == ("model", "precision", "data", "streaming", "recording", "metrics", "synthetic")
     assert parse_sections(None) == list(ORDER)
     assert parse_sections("metrics, model") == ["model", "metrics"]
     with pytest.raises(ConfigError, match="expected a comma-separated list"):
