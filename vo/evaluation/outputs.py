@@ -46,6 +46,7 @@ def write_scored(
     align: str,
     plots: bool,
     rpe_seconds: float | None = None,
+    steps: np.ndarray | None = None,
 ) -> tuple[dict[str, Any], SequenceScore]:
     """Score one sequence (`vo.evaluation.scoring.score_sequence`) and write its files and plots.
 
@@ -55,6 +56,9 @@ def write_scored(
         stamps: ``(N,)`` seconds; gt, est: ``(N, 4, 4)`` poses of the same frames.
         align: the ATE alignment; plots: whether to draw the figures.
         rpe_seconds: also score the RPE per second over pairs this far apart (None: not).
+        steps: ``(N - 1,)`` the group of each step (`vo.evaluation.hard_steps.sequence_steps`
+            of the sequence's hard frames), to split the 1-frame RPE into hard, after-hard
+            and clean steps (the record's ``hard``); ``None``: not split.
 
     Returns:
         The sequence's ``metrics.json`` entry (`vo.evaluation.scoring.numbers`, with ``drift_plots``
@@ -62,7 +66,7 @@ def write_scored(
     """
     write_trajectory(run_dir / f"trajectories/{name}.txt", fmt, Trajectory(est, stamps))
     write_trajectory(run_dir / f"trajectories/{name}_gt.txt", fmt, Trajectory(gt, stamps))
-    score = score_sequence(gt, est, align, stamps, rpe_seconds, name=f"sequence {name}")
+    score = score_sequence(gt, est, align, stamps, rpe_seconds, f"sequence {name}", steps)
     record = numbers(score)
     if plots:
         figure = plot_trajectory(gt, est, plane=plane, title=name)

@@ -22,7 +22,8 @@ class ScoreMetric(Metric):
     """Validation's scores pooled over the sequences of every process (`scoring.pool`).
 
     ``update(score, sequence)`` adds one `scoring.SequenceScore` (its segments, ATE, 1-frame
-    RPE and RPE-per-second errors) with its sequence's position in the evaluation list;
+    RPE and RPE-per-second errors, and the step groups of its 1-frame RPE pairs) with its
+    sequence's position in the evaluation list;
     ``compute()`` returns the `scoring.PooledScore` that `scoring.pool_scores` gives for the
     same sequences, whatever the order of updates and processes.
     """
@@ -37,7 +38,10 @@ class ScoreMetric(Metric):
         super().__init__(**kwargs)
         for name in (*DRIFT_STATES, *self._ERRORS):
             self.add_state(name, default=[], dist_reduce_fx="cat")
-        for name in ("frames", "sequences", "with_speed"):
+        # Concatenated in the same order as rpe_trans / rpe_rot, so step k's group stays
+        # beside its errors in every process's states and after the gather.
+        self.add_state("rpe_steps", default=[], dist_reduce_fx="cat")
+        for name in ("frames", "sequences", "with_speed", "with_steps"):
             self.add_state(name, default=torch.tensor(0), dist_reduce_fx="sum")
 
     def update(self, score: SequenceScore, sequence: int) -> None:
@@ -53,9 +57,13 @@ class ScoreMetric(Metric):
             if values is not None:
                 tensor = torch.as_tensor(values, dtype=torch.float64, device=self.device)
                 getattr(self, name).append(tensor)
+        if score.steps is not None:
+            steps = torch.as_tensor(score.steps, dtype=torch.int64, device=self.device)
+            self.rpe_steps.append(steps)
         self.frames += score.frames
         self.sequences += 1
         self.with_speed += score.speed_errors is not None
+        self.with_steps += score.steps is not None
 
     def pooled(self) -> PooledScore:
         """The pooled scores over the states of every process (`vo.evaluation.scoring.PooledScore`).
@@ -84,6 +92,7 @@ class ScoreMetric(Metric):
         segments, sequence = segment_states(self)
         errors = {name: [state_array(self, name, torch.float64)] for name in self._ERRORS}
         sequences = int(self.sequences)
+        with_steps = int(self.with_steps) == sequences
         return pool(
             [segments],
             sequence,
@@ -93,4 +102,5 @@ class ScoreMetric(Metric):
             errors["speed_errors"] if int(self.with_speed) == sequences else None,
             sequences=sequences,
             frames=int(self.frames),
+            rpe_steps=[state_array(self, "rpe_steps", torch.int64)] if with_steps else None,
         )

@@ -7,10 +7,13 @@ and `vo.results.collect` report:
 - `score_sequence`: one sequence's KITTI drift (devkit), ATE (after an alignment), 1-frame
   RPE and, with frame times, the translational RPE per second over pairs ``rpe_seconds``
   apart (the paper's Table 3 metric), as a `SequenceScore` that keeps the per-segment and
-  per-frame errors;
+  per-frame errors; with the step groups of `vo.evaluation.hard_steps` (``steps``) the
+  1-frame RPE also split into hard steps, steps after a hard one in the same window, and
+  clean steps (`SequenceScore.split`);
 - `pool`, `pool_scores`: the pooled numbers over sequences (`PooledScore`): the drift over
   every segment of every sequence in the devkit's order (`pool_drift`), ATE and RPE over
-  every frame and pair (each sequence aligned on its own);
+  every frame and pair (each sequence aligned on its own), the split RPE over every step of
+  each group;
 - `sequence_mean`: the mean of per-sequence values (the paper's Table 1 "Avg");
 - `baseline_trajectory`, `baseline_motion`: the constant-velocity baseline at the training
   sequences' mean motion, scored like the model;
@@ -28,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vo.errors import VOError
+from vo.evaluation.hard_steps import StepErrors, split_errors
 from vo.metrics import (
     AteResult,
     DriftSegments,
@@ -62,6 +66,8 @@ class SequenceScore:
         rpe: 1-frame RPE (``trans_errors`` m, ``rot_errors`` degrees).
         speed_errors: ``(P,)`` translational RPE per second (m/s) of the pairs
             ``rpe_seconds`` apart, or ``None`` when scored without frame times.
+        steps: ``(N - 1,)`` int64 group code (`vo.evaluation.hard_steps.GROUPS`: hard,
+            after, clean) of each 1-frame RPE pair, or ``None`` when scored without them.
     """
 
     frames: int
@@ -70,11 +76,20 @@ class SequenceScore:
     ate: AteResult
     rpe: RpeResult
     speed_errors: np.ndarray | None = None
+    steps: np.ndarray | None = None
 
     @property
     def speed(self) -> ErrorStats | None:
         """Statistics of `speed_errors` (``rmse``: the RPE per second), or ``None``."""
         return None if self.speed_errors is None else error_stats(self.speed_errors)
+
+    @property
+    def split(self) -> dict[str, StepErrors] | None:
+        """The 1-frame RPE of the hard, after-hard and clean steps
+        (`vo.evaluation.hard_steps.split_errors`), or ``None`` without `steps`."""
+        if self.steps is None:
+            return None
+        return split_errors(self.steps, self.rpe.trans_errors, self.rpe.rot_errors)
 
 
 @dataclass(frozen=True)
@@ -87,6 +102,9 @@ class PooledScore:
         ate: ATE statistics over every frame (each sequence aligned on its own), m.
         rpe_trans, rpe_rot: 1-frame RPE over every pair (m, degrees).
         speed: RPE per second over every pair (m/s), ``None`` when not scored.
+        split: 1-frame RPE over every step of each group of every sequence
+            (`vo.evaluation.hard_steps.split_errors`), ``None`` unless every sequence was
+            scored with its step groups.
     """
 
     sequences: int
@@ -96,6 +114,7 @@ class PooledScore:
     rpe_trans: ErrorStats
     rpe_rot: ErrorStats
     speed: ErrorStats | None = None
+    split: dict[str, StepErrors] | None = None
 
 
 def rpe_per_second(
@@ -127,6 +146,7 @@ def score_sequence(
     stamps: np.ndarray | None = None,
     rpe_seconds: float | None = None,
     name: str = "",
+    steps: np.ndarray | None = None,
 ) -> SequenceScore:
     """Score one sequence.
 
@@ -136,10 +156,19 @@ def score_sequence(
         stamps: ``(N,)`` frame times (s); needed with ``rpe_seconds``.
         rpe_seconds: score the RPE per second over pairs this far apart (`rpe_per_second`).
         name: names the sequence in error messages (``"validation sequence 02"``).
+        steps: ``(N - 1,)`` group codes of its steps
+            (`vo.evaluation.hard_steps.sequence_steps`), to split the 1-frame RPE by them.
     """
     speed = None
     if rpe_seconds is not None:
         speed = rpe_per_second(gt, est, stamps, rpe_seconds, name)
+    if steps is not None:
+        steps = np.asarray(steps, dtype=np.int64)
+        if steps.shape != (len(gt) - 1,):
+            raise VOError(
+                f"{name}: {steps.shape} step groups for {len(gt)} frames; expected one per "
+                f"step, ({len(gt) - 1},)"
+            )
     return SequenceScore(
         frames=len(gt),
         path_length=float(trajectory_distances(gt)[-1]),
@@ -147,6 +176,7 @@ def score_sequence(
         ate=ate(gt, est, align=align),
         rpe=rpe(gt, est, delta=1, delta_unit="frames"),
         speed_errors=speed,
+        steps=steps,
     )
 
 
@@ -159,12 +189,24 @@ def pool(
     speed_errors: Sequence[np.ndarray] | None,
     sequences: int,
     frames: int,
+    rpe_steps: Sequence[np.ndarray] | None = None,
 ) -> PooledScore:
     """Pool per-sequence errors: drift by `pool_drift`, every error statistic over the
-    concatenated (then sorted, `vo.metrics.error_stats`) errors of every sequence."""
+    concatenated (then sorted, `vo.metrics.error_stats`) errors of every sequence.
+
+    ``rpe_steps``: the group codes of the steps whose errors ``rpe_trans`` and ``rpe_rot``
+    hold, part by part, to split the pooled 1-frame RPE by them (``None``: not split)."""
+
+    def joined(parts: Sequence[np.ndarray]) -> np.ndarray:
+        return np.concatenate(list(parts)) if len(parts) else np.zeros(0)
 
     def stats(parts: Sequence[np.ndarray]) -> ErrorStats:
-        return error_stats(np.concatenate(list(parts)) if len(parts) else np.zeros(0))
+        return error_stats(joined(parts))
+
+    split = None
+    if rpe_steps is not None:
+        codes = joined(rpe_steps).astype(np.int64)
+        split = split_errors(codes, joined(rpe_trans), joined(rpe_rot))
 
     return PooledScore(
         sequences=sequences,
@@ -174,12 +216,14 @@ def pool(
         rpe_trans=stats(rpe_trans),
         rpe_rot=stats(rpe_rot),
         speed=None if speed_errors is None else stats(speed_errors),
+        split=split,
     )
 
 
 def pool_scores(scores: Sequence[SequenceScore]) -> PooledScore:
     """`pool` the `SequenceScore` of each sequence, in evaluation order."""
     with_speed = all(s.speed_errors is not None for s in scores)
+    with_steps = all(s.steps is not None for s in scores)
     return pool(
         [s.drift.per_segment for s in scores],
         None,
@@ -189,6 +233,7 @@ def pool_scores(scores: Sequence[SequenceScore]) -> PooledScore:
         [s.speed_errors for s in scores] if with_speed else None,  # type: ignore[misc]
         sequences=len(scores),
         frames=sum(s.frames for s in scores),
+        rpe_steps=[s.steps for s in scores] if with_steps else None,  # type: ignore[misc]
     )
 
 
@@ -197,10 +242,23 @@ def finite(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
+def split_record(split: Mapping[str, StepErrors]) -> dict[str, dict[str, Any]]:
+    """``metrics.json``'s ``hard`` record: ``{group: {"steps", "rpe_trans_rmse" (m),
+    "rpe_rot_rmse_deg"}}`` for the hard, after and clean steps (``None``: no step)."""
+    return {
+        name: {
+            "steps": errors.steps,
+            "rpe_trans_rmse": finite(errors.trans.rmse),
+            "rpe_rot_rmse_deg": finite(errors.rot.rmse),
+        }
+        for name, errors in split.items()
+    }
+
+
 def numbers(score: SequenceScore | PooledScore) -> dict[str, Any]:
     """The JSON-ready numbers ``metrics.json`` holds (t_rel %, r_rel deg/100 m, metres, RPE
     rotation in degrees, RPE per second in m/s when scored): a sequence's, with its path
-    length and ATE scale, or pooled."""
+    length and ATE scale, or pooled; with step groups also ``hard`` (`split_record`)."""
     if isinstance(score, SequenceScore):
         head: dict[str, Any] = {"frames": score.frames, "path_length_m": score.path_length}
         absolute, trans, rot = score.ate.stats, score.rpe.trans, score.rpe.rot
@@ -223,7 +281,20 @@ def numbers(score: SequenceScore | PooledScore) -> dict[str, Any]:
         out["rpe_trans_per_second_rmse"] = score.speed.rmse
     if isinstance(score, SequenceScore):
         out["ate_scale"] = score.ate.scale
+    if score.split is not None:
+        out["hard"] = split_record(score.split)
     return out
+
+
+def split_key(group: str, part: str) -> str:
+    """The row key of a group's 1-frame RPE RMSE: ``rpe_hard_trans`` (m), ``rpe_after_rot``
+    (deg), ...; ``part`` is ``trans`` or ``rot``."""
+    return f"rpe_{group}_{part}"
+
+
+def steps_key(group: str) -> str:
+    """The row key of a group's step count: ``hard_steps``, ``after_steps``, ``clean_steps``."""
+    return f"{group}_steps"
 
 
 def _row_values(score: SequenceScore | PooledScore) -> dict[str, float]:
@@ -231,6 +302,9 @@ def _row_values(score: SequenceScore | PooledScore) -> dict[str, float]:
     out = {"t_rel": score.drift.t_rel, "r_rel": score.drift.r_rel, "ate": rmse}
     if score.speed is not None:
         out["rpe_trans"] = score.speed.rmse
+    for group, errors in (score.split or {}).items():
+        out[split_key(group, "trans")] = errors.trans.rmse
+        out[split_key(group, "rot")] = errors.rot.rmse
     return out
 
 
@@ -239,11 +313,18 @@ def summary_row(
 ) -> dict[str, float | None]:
     """``{t_rel, r_rel, ate[, rpe_trans]}`` of the model and the same under ``baseline_``
     (``None`` without a baseline): `vo.evaluation.tables.summary_table`'s row and a row of the
-    ``results.json`` training writes. NaN where there is no value (no 100 m segment)."""
+    ``results.json`` training writes. NaN where there is no value (no 100 m segment).
+
+    Scored with step groups, also the 1-frame RPE RMSE of each group (`split_key`:
+    ``rpe_hard_trans`` m, ``rpe_hard_rot`` deg, ``rpe_after_*``, ``rpe_clean_*``; NaN for a
+    group without steps), their ``baseline_`` versions on the same steps, and the steps of
+    each group (`steps_key`: ``hard_steps``, ...; the baseline's are the same)."""
     values: dict[str, float | None] = dict(_row_values(model))
     base = None if baseline is None else _row_values(baseline)
     for key in list(values):
         values[f"baseline_{key}"] = None if base is None else base[key]
+    for group, errors in (model.split or {}).items():
+        values[steps_key(group)] = errors.steps
     return values
 
 
@@ -364,8 +445,9 @@ def summarise_evaluation(
                 stamps,
                 rpe_seconds,
                 name=f"sequence {name} (constant-velocity baseline)",
+                steps=score.steps,  # the model's steps, so the groups are the same
             )
-            for name, (gt, stamps, _) in scored.items()
+            for name, (gt, stamps, score) in scored.items()
         }
         pooled_baseline = pool_scores(list(baselines.values()))
     return EvaluationSummary(scores, pool_scores(list(scores.values())), baselines, pooled_baseline)

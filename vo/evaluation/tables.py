@@ -3,7 +3,8 @@
 - `kitti_table`, `tum_table`: the paper's Table 1 (KITTI) and Table 3 (TUM) layouts, and
   `results_table`, ``vo.eval``'s ``table.md`` in one of them;
 - `summary_table`: per-sequence, pooled and mean results next to the constant-velocity
-  baseline, what ``vo.train`` and ``vo.eval`` print;
+  baseline, what ``vo.train`` and ``vo.eval`` print, then (`step_table`) the 1-frame RPE at
+  hard, after-hard and clean steps (`vo.evaluation.hard_steps`);
 - `sequence_line`, `unscored_line`: ``vo.eval``'s lines in words.
 
 Inputs are plain dicts, as ``metrics.json`` and ``results.json`` hold them:
@@ -21,7 +22,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from vo.evaluation.scoring import POOLED, sequence_mean
+from vo.evaluation.hard_steps import GROUPS
+from vo.evaluation.scoring import POOLED, sequence_mean, split_key, steps_key
 
 MISSING = "–"
 """Cell text for a result that was not computed."""
@@ -187,7 +189,9 @@ def summary_table(results: Mapping[str, Mapping[str, object]]) -> str:
             may be ``None`` or NaN.
 
     Returns:
-        A Markdown table and a line saying what pooled and mean are.
+        A Markdown table and a line saying what pooled and mean are; with the rows of a
+        scoring split by step groups (`vo.evaluation.scoring.summary_row`), the `step_table`
+        follows.
     """
     header = ["sequence"]
     for _, title, _ in SUMMARY_KEYS:
@@ -219,7 +223,60 @@ def summary_table(results: Mapping[str, Mapping[str, object]]) -> str:
         "mean: the mean of the per-sequence values (paper's Table 1 Avg); baseline: constant "
         "velocity at the training sequences' mean motion."
     )
-    return "\n".join(lines) + "\n" + note + "\n"
+    text = "\n".join(lines) + "\n" + note + "\n"
+    if any(steps_key(GROUPS[-1]) in values for values in results.values()):
+        text += "\n" + step_table(results)
+    return text
+
+
+STEP_NOTE = (
+    "1-frame RPE (RMSE; translation m, rotation deg) by step, a step being the pair of "
+    "consecutive frames (k-1, k): hard: either frame is a hard image or a drop lies between "
+    "them; after: not hard, after a hard step of the same evaluation window; clean: neither "
+    "(every step of a sequence without recorded hard frames). –: no such step."
+)
+"""What `step_table`'s groups and numbers are."""
+
+
+def step_table(results: Mapping[str, Mapping[str, object]]) -> str:
+    """The 1-frame RPE of each step group per sequence (and pooled), three rows each.
+
+    Args:
+        results: ``{sequence: row}`` with `POOLED` last where present, each row holding
+            `vo.evaluation.scoring.steps_key` counts and `vo.evaluation.scoring.split_key`
+            RMSEs (``rpe_hard_trans`` m, ``rpe_hard_rot`` deg, ...), and the baseline's
+            ``baseline_rpe_*`` when any row has them (columns of "–" where it is ``None``).
+
+    Returns:
+        A Markdown table (sequence, steps, count, RPE trans, RPE rot, each followed by the
+        baseline's when present) and the `STEP_NOTE`.
+    """
+    baseline = any(
+        f"baseline_{split_key(g, 'trans')}" in values for values in results.values() for g in GROUPS
+    )
+    parts = [("trans", "RPE trans (m)", 4), ("rot", "RPE rot (deg)", 3)]
+    header = ["sequence", "steps", "count"]
+    for _, title, _ in parts:
+        header += [title, *([f"baseline {title}"] if baseline else [])]
+    lines = [_row(header), _row(["---", "---", "---:"] + ["---:"] * (len(header) - 3))]
+    order = [s for s in results if s != POOLED] + ([POOLED] if POOLED in results else [])
+    for seq in order:
+        values = results[seq]
+        for group in GROUPS:
+            count = values.get(steps_key(group))
+            cells = [
+                "all (pooled)" if seq == POOLED else str(seq),
+                group,
+                MISSING if count is None else str(int(count)),  # type: ignore[call-overload]
+            ]
+            for part, _, digits in parts:
+                names = [split_key(group, part)]
+                names += [f"baseline_{split_key(group, part)}"] if baseline else []
+                for name in names:
+                    value = _finite(values.get(name))
+                    cells.append(MISSING if value is None else f"{value:.{digits}f}")
+            lines.append(_row(cells))
+    return "\n".join(lines) + "\n" + STEP_NOTE + "\n"
 
 
 def tum_display_name(name: str) -> str:
@@ -242,13 +299,36 @@ def results_table(
 
     Args:
         per_seq: ``{sequence: numbers}`` as `vo.evaluation.scoring.numbers` gives them (``t_rel``,
-            ``r_rel``, ``ate_rmse``, ``frames``, and `PER_SECOND` when scored).
+            ``r_rel``, ``ate_rmse``, ``frames``, and `PER_SECOND` when scored; ``hard``
+            when split by step groups).
         dataset_format: the dataset's trajectory format (``kitti`` or ``tum``).
         label: the row (Table 1) or column (Table 3) name of the method.
 
     Returns:
-        The table and the notes saying what its numbers are (``vo.eval``'s ``table.md``).
+        The table and the notes saying what its numbers are (``vo.eval``'s ``table.md``),
+        then, when every sequence's numbers hold ``hard``, its `step_table`.
     """
+    table = _paper_table(per_seq, dataset_format, label)
+    if per_seq and all("hard" in m for m in per_seq.values()):
+        table += "\n" + step_table({s: _split_row(m["hard"]) for s, m in per_seq.items()})  # type: ignore[arg-type]
+    return table
+
+
+def _split_row(record: Mapping[str, Mapping[str, object]]) -> dict[str, object]:
+    """A ``metrics.json`` ``hard`` record (`vo.evaluation.scoring.split_record`) as the
+    `step_table` row keys (`vo.evaluation.scoring.summary_row`'s)."""
+    row: dict[str, object] = {}
+    for group in GROUPS:
+        row[steps_key(group)] = record[group]["steps"]
+        row[split_key(group, "trans")] = record[group]["rpe_trans_rmse"]
+        row[split_key(group, "rot")] = record[group]["rpe_rot_rmse_deg"]
+    return row
+
+
+def _paper_table(
+    per_seq: Mapping[str, Mapping[str, object]], dataset_format: str, label: str
+) -> str:
+    """`results_table`'s Table 1 or Table 3 and its notes."""
     if dataset_format == "kitti":
         with_drift = {s: m for s, m in per_seq.items() if m["t_rel"] is not None}
         table = kitti_table({label: with_drift}, sequences=list(per_seq))

@@ -23,14 +23,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vo.evaluation.scoring import POOLED, sequence_mean
+from vo.evaluation.hard_steps import GROUPS
+from vo.evaluation.scoring import POOLED, sequence_mean, split_key
 
 METRICS = {"t_rel": "t_rel (%)", "r_rel": "r_rel (deg/100 m)", "ate": "ATE (m)"}
 """Metrics of the tables: key in ``results.json`` -> title."""
 
-OPTIONAL_METRICS = {"rpe_trans": "RPE trans (m/s)"}
-"""Metrics tabulated only when some run's ``results.json`` holds them (`metrics_of`): the
-translational RPE per second of TUM-layout results (the paper's Table 3)."""
+STEP_TITLES = {"hard": "hard steps", "after": "steps after a hard one", "clean": "clean steps"}
+"""How the tables name the step groups of `vo.evaluation.hard_steps.GROUPS`."""
+
+OPTIONAL_METRICS = {
+    "rpe_trans": "RPE trans (m/s)",
+    **{
+        split_key(group, part): f"1-frame RPE {name} at {STEP_TITLES[group]} ({unit})"
+        for group in GROUPS
+        for part, name, unit in (("trans", "trans", "m"), ("rot", "rot", "deg"))
+    },
+}
+"""Metrics tabulated only when some run's ``results.json`` has a value of them
+(`metrics_of`): the translational RPE per second of TUM-layout results (the paper's Table 3),
+and the 1-frame RPE at hard steps, at the steps after a hard one in the same window and at
+clean steps (`vo.evaluation.scoring.summary_row`: ``rpe_hard_trans`` m, ``rpe_hard_rot``
+deg, ``rpe_after_*``, ``rpe_clean_*``), which validation reports since issue 26."""
 
 SUMMARY_ROW = "all (pooled)"
 """The `table_rows` row the confidence-interval summary and plot use: the devkit's pooled
@@ -141,6 +155,14 @@ def _same_column(a: list[float | None], b: list[float | None]) -> bool:
 
 
 def metrics_of(runs: list[Run]) -> dict[str, str]:
-    """`METRICS`, then each of `OPTIONAL_METRICS` that some run has: key -> title."""
-    present = {m for r in runs for values in r.results.values() for m in values}
+    """`METRICS`, then each of `OPTIONAL_METRICS` that some run has a finite value of (a
+    split without hard steps has ``null`` hard-step errors: no table of dashes): key ->
+    title."""
+    present = {
+        m
+        for r in runs
+        for values in r.results.values()
+        for m, v in values.items()
+        if finite_values([v])
+    }
     return {**METRICS, **{k: t for k, t in OPTIONAL_METRICS.items() if k in present}}

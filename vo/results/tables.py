@@ -17,6 +17,8 @@ import io
 import math
 from collections.abc import Iterable, Sequence
 
+from vo.evaluation.hard_steps import GROUPS
+from vo.evaluation.scoring import split_key
 from vo.results.runs import (
     SUMMARY_ROW,
     Run,
@@ -27,7 +29,14 @@ from vo.results.runs import (
 )
 from vo.results.seedstats import Comparison, Interval, SeedStats, column_runs, group_interval
 
-UNITS = {"t_rel": "t_rel points", "r_rel": "deg/100 m", "ate": "m", "rpe_trans": "m/s"}
+UNITS = {
+    "t_rel": "t_rel points",
+    "r_rel": "deg/100 m",
+    "ate": "m",
+    "rpe_trans": "m/s",
+    **{split_key(g, "trans"): "m" for g in GROUPS},
+    **{split_key(g, "rot"): "deg" for g in GROUPS},
+}
 """Units of a difference of each metric, in the ``95% CI`` sentences."""
 
 BASELINE = "constant velocity"

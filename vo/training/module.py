@@ -9,10 +9,14 @@ the pooled numbers come from `vo.evaluation.scoring.pool` through
 
 Each validation logs ``val/t_rel``, ``val/r_rel``, ``val/ate``, ``val/rpe_trans`` (the
 translational RPE over pairs ``val.rpe_seconds`` apart, RMSE in m/s for 1 s: the paper's
-Table 3 metric), the same for the baseline under ``val/baseline/*``,
-``val/window_loss``, the memory statistics of `memory_statistics` (``val/memory_slots``,
-``val/memory_stored``, ``val/attention_entropy``, ``val/attention_entropy_ratio``; not for
-the tracking-only variant; with the paper's channel attention also ``val/channel_weight_sd``
+Table 3 metric), the 1-frame RPE at hard steps, at the steps after a hard one in the same
+window and at clean steps (``val/rpe_hard_trans`` m, ``val/rpe_hard_rot`` deg,
+``val/rpe_after_*``, ``val/rpe_clean_*``, with their step counts ``val/hard_steps``, ...;
+`vo.evaluation.hard_steps`, the hard frames of the sequences the data module loaded), the
+same for the baseline under ``val/baseline/*``, ``val/window_loss``, the memory statistics
+of `memory_statistics` (``val/memory_slots``, ``val/memory_stored``,
+``val/attention_entropy``, ``val/attention_entropy_ratio``; not for the tracking-only
+variant; with the paper's channel attention also ``val/channel_weight_sd``
 and ``val/channel_weight_obs_sd``) and a top-view trajectory figure per sequence
 (``val/trajectory/<seq>``, TensorBoard and wandb). Under DDP every process validates whole
 sequences of its own: the metrics' states and the per-sequence results and trajectories
@@ -36,6 +40,7 @@ from torchmetrics import MeanMetric
 
 from vo.errors import ConfigError, VOError
 from vo.evaluation.figures import plot_trajectory
+from vo.evaluation.hard_steps import sequence_steps
 from vo.evaluation.inference import window_poses
 from vo.evaluation.score_metric import ScoreMetric
 from vo.evaluation.scoring import POOLED, baseline_trajectory, score_sequence, summary_row
@@ -267,6 +272,10 @@ class VOModule(L.LightningModule):
         motion = datamodule.mean_relative_motion()
         # A sequence's position in the validation list orders the pooled drift (devkit).
         position = {name: i for i, name in enumerate(datamodule.sequence_names("val"))}
+        # The hard frames come from the sequence, as the ground truth does: the batches'
+        # `hard` codes hold only the used frames, and a drop on a frame that the stride
+        # skips still makes its pair hard (vo.evaluation.hard_steps).
+        loaded = {s.name: s for s in datamodule.sequences("val")}
         results: dict[str, dict[str, float]] = {}
         trajectories: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for seq, windows in sorted(self._windows.items()):
@@ -279,6 +288,10 @@ class VOModule(L.LightningModule):
                     f"has {len(gt)}; the evaluation windows must cover every frame once"
                 )
             base = baseline_trajectory(motion, len(gt))
+            sequence = loaded[seq]
+            steps = sequence_steps(
+                sequence.hard, len(sequence), datamodule.seq_len, datamodule.stride
+            )
             scores = {
                 name: score_sequence(
                     gt,
@@ -287,6 +300,7 @@ class VOModule(L.LightningModule):
                     truth.stamps,
                     self.rpe_seconds,
                     f"validation sequence {seq}",
+                    steps,
                 )
                 for name, poses in (("val", est), ("baseline", base))
             }
@@ -329,7 +343,7 @@ class VOModule(L.LightningModule):
                 # (and silences Lightning's warning) where a mean over ranks could round.
                 self.log(
                     key,
-                    value,
+                    float(value),  # the step counts are ints
                     prog_bar=key in ("val/t_rel", "val/ate"),
                     sync_dist=True,
                     reduce_fx="max",
