@@ -248,14 +248,14 @@ def step_table(results: Mapping[str, Mapping[str, object]]) -> str:
             ``baseline_rpe_*`` when any row has them (columns of "–" where it is ``None``).
 
     Returns:
-        A Markdown table (sequence, steps, count, RPE trans, RPE rot, each followed by the
+        A Markdown table (sequence, group, steps, RPE trans, RPE rot, each followed by the
         baseline's when present) and the `STEP_NOTE`.
     """
     baseline = any(
         f"baseline_{split_key(g, 'trans')}" in values for values in results.values() for g in GROUPS
     )
     parts = [("trans", "RPE trans (m)", 4), ("rot", "RPE rot (deg)", 3)]
-    header = ["sequence", "steps", "count"]
+    header = ["sequence", "group", "steps"]
     for _, title, _ in parts:
         header += [title, *([f"baseline {title}"] if baseline else [])]
     lines = [_row(header), _row(["---", "---", "---:"] + ["---:"] * (len(header) - 3))]
