@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from tests.commands import run_module, run_train, train_env
 from tests.metrics.drives import random_drive
-from vo.data.hardframes import KIND_CODES, HardFrames
+from vo.data.hardframes import KIND_CODES, HardFrames, read_hard_frames
 from vo.evaluation.hard_steps import (
     AFTER,
     CLEAN,
@@ -33,6 +36,9 @@ from vo.evaluation.scoring import (
     summary_row,
 )
 from vo.evaluation.tables import results_table, summary_table
+from vo.geometry.posefile import read_kitti_poses
+from vo.metrics import rpe
+from vo.results.collect import main as collect_main
 
 H, A, C = HARD, AFTER, CLEAN
 
@@ -203,3 +209,106 @@ def test_validation_metric_over_two_processes_splits_to_the_same_bits() -> None:
     mixed.update(scores[0], 0)
     mixed.update(score_sequence(*random_drive(50, 34)), 1)
     assert mixed.pooled().split is None
+
+
+# End to end: vo.train, vo.eval, vo-collect on hard synthetic data -------------------------
+HARD_DATA = ["data.hard.rate=0.3"]
+"""The tiny config's data with 30 % hard frames (every kind)."""
+
+SPLIT_KEYS = [
+    f"{p}rpe_{g}_{part}" for p in ("", "baseline_") for g in GROUPS for part in ("trans", "rot")
+]
+
+
+@dataclass(frozen=True)
+class HardRun:
+    """The shared tiny training on hard data."""
+
+    run_dir: Path
+    cache: Path
+    env: dict[str, str]
+
+
+@pytest.fixture(scope="module")
+def hard_run(tmp_path_factory: pytest.TempPathFactory) -> HardRun:
+    """4 steps of the tiny config on 30 % hard frames, with its final validation's report."""
+    root = tmp_path_factory.mktemp("hard")
+    run_dir = root / "run"
+    run_train([*HARD_DATA, f"hydra.run.dir={run_dir}"], root / "outputs", root / "cache")
+    return HardRun(run_dir, root / "cache", train_env(root / "outputs", root / "cache"))
+
+
+def hard_kinds(run: HardRun, seq: str) -> np.ndarray:
+    """The kind codes of validation sequence ``seq`` from its ``hard_frames.txt``."""
+    (folder,) = (run.cache / "synthetic").glob("*_hard0.3")
+    sequence = folder / "sequences" / seq
+    frames = len(list((sequence / "image_2").glob("*.png")))
+    return read_hard_frames(sequence / "hard_frames.txt", frames).kind
+
+
+@pytest.mark.slow
+def test_training_reports_the_split_in_results_json(hard_run: HardRun) -> None:
+    results = json.loads((hard_run.run_dir / "results.json").read_text())
+    (seq,) = [s for s in results if s != POOLED]
+    row = results[seq]
+    assert set(SPLIT_KEYS) <= set(row) and set(SPLIT_KEYS) <= set(results[POOLED])
+    kind = hard_kinds(hard_run, seq)
+    # Hard steps by the rule, at stride 1: either frame a hard image, or a drop on the later.
+    image = (kind > 0) & (kind != KIND_CODES["drop"])
+    hard = image[:-1] | image[1:] | (kind[1:] == KIND_CODES["drop"])
+    assert row["hard_steps"] == int(hard.sum()) > 0
+    assert row["hard_steps"] + row["after_steps"] + row["clean_steps"] == len(kind) - 1
+    # The RMSEs are those of the 1-frame RPE of the written trajectories on those steps.
+    folder = hard_run.run_dir / "trajectories"
+    gt, est = (read_kitti_poses(folder / f"{seq}_{k}.txt").poses for k in ("gt", "est"))
+    errors = rpe(gt, est, 1).trans_errors
+    steps = sequence_steps(HardFrames(kind, kind * 0.0), len(kind), seq_len=4, stride=1)
+    for code, group in enumerate(GROUPS):
+        if row[f"{group}_steps"]:
+            direct = math.sqrt(np.mean(errors[steps == code] ** 2))
+            assert row[f"rpe_{group}_trans"] == pytest.approx(direct, rel=1e-6)
+    # The validation logged them too, the baseline's under val/baseline/.
+    header = (hard_run.run_dir / "csv" / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert {"val/rpe_hard_trans", "val/baseline/rpe_hard_trans", "val/hard_steps"} <= set(header)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="vo/eval.py must pass sequence_steps(seq.hard, len(seq), datamodule.seq_len, "
+    "datamodule.stride) to write_scored (issue 26 part 2; edited by another engineer): "
+    "remove this mark with that line",
+)
+def test_evaluation_writes_the_split_to_metrics_json_and_table(
+    hard_run: HardRun, tmp_path: Path
+) -> None:
+    out = tmp_path / "eval"
+    ckpt = hard_run.run_dir / "checkpoints" / "last.ckpt"
+    args = [f"ckpt_path={ckpt}", f"hydra.run.dir={out}", "progress=false", "plots=false"]
+    proc = run_module("vo.eval", args, hard_run.env)
+    metrics = json.loads((out / "metrics.json").read_text())
+    results = json.loads((hard_run.run_dir / "results.json").read_text())
+    (seq,) = metrics["sequences"]
+    for record in (
+        metrics["sequences"][seq],
+        metrics["pooled"],
+        metrics["baseline"]["sequences"][seq],
+        metrics["baseline"]["pooled"],
+    ):
+        assert list(record["hard"]) == list(GROUPS)
+        assert record["hard"]["hard"]["steps"] == results[seq]["hard_steps"] > 0
+    # The same checkpoint on the same windows: the validation's numbers.
+    assert metrics["sequences"][seq]["hard"]["hard"]["rpe_trans_rmse"] == pytest.approx(
+        results[seq]["rpe_hard_trans"], rel=1e-5
+    )
+    assert f"| {seq} | hard | {results[seq]['hard_steps']} |" in (out / "table.md").read_text()
+    assert "| all (pooled) | after |" in proc.stdout
+
+
+@pytest.mark.slow
+def test_collect_tabulates_the_split(hard_run: HardRun, tmp_path: Path) -> None:
+    assert collect_main([str(hard_run.run_dir), "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "results.md").read_text()
+    assert "## 1-frame RPE trans at hard steps (m)" in text
+    assert "## 1-frame RPE rot at steps after a hard one (deg)" in text
+    assert "rpe_clean_trans,all (pooled)," in (tmp_path / "results.csv").read_text()
