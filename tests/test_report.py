@@ -333,3 +333,32 @@ def test_translational_rpe_is_tabulated_when_present(tmp_path: Path) -> None:
         f"[{rel - rel_half:+.1f}, {rel + rel_half:+.1f}]."
     )
     assert line in text.splitlines()
+
+
+def test_hard_step_errors_get_tables_and_paired_differences(tmp_path: Path) -> None:
+    # 1-frame RPE at hard steps (m): full 0.10, 0.12, 0.11 and tracking 0.15, 0.16, 0.18 on
+    # seeds 1-3; without any hard step (a clean dataset) a run has null there.
+    hard = {("full", 1): 0.10, ("full", 2): 0.12, ("full", 3): 0.11}
+    hard |= {("tracking", 1): 0.15, ("tracking", 2): 0.16, ("tracking", 3): 0.18}
+    for job, ((variant, seed), value) in enumerate(hard.items()):
+        row = {**results(10.0)["all"], "rpe_hard_trans": value, "rpe_after_trans": None}
+        row |= {"baseline_rpe_hard_trans": 0.5, "hard_steps": 7}
+        _write_run(
+            tmp_path / str(job), [f"variant={variant}", f"seed={seed}"], {"06": row, "all": row}
+        )
+    runs, stats = columns(tmp_path)
+    # after-hard has no value in any run: no table of dashes; the counts are no metric.
+    assert list(metrics_of(runs)) == ["t_rel", "r_rel", "ate", "rpe_hard_trans"]
+    text = runs_markdown(runs, stats)
+    title = "1-frame RPE trans at hard steps (m)"
+    assert f"## {title}" in text
+    assert "| all (pooled) | 0.110 ± 0.010 | 0.163 ± 0.015 | 0.500 |" in text
+    # Differences 0.05, 0.04, 0.07: mean 0.05333, sd 0.015275, t_{0.975,2} = 4.302653.
+    diffs = [0.05, 0.04, 0.07]
+    half = 4.302653 * statistics.stdev(diffs) / math.sqrt(3)
+    line = difference_sentence(stats.comparisons[1], "rpe_hard_trans", title)
+    assert line.startswith(
+        f"95% CI {title}: variant=tracking is worse than variant=full by +0.053 m, 95% CI "
+        f"[{0.16 / 3 - half:.3f}, {0.16 / 3 + half:.3f}] over 3 paired seeds: significant."
+    )
+    assert line in text.splitlines()
