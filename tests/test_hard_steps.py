@@ -309,6 +309,6 @@ def test_evaluation_writes_the_split_to_metrics_json_and_table(
 def test_collect_tabulates_the_split(hard_run: HardRun, tmp_path: Path) -> None:
     assert collect_main([str(hard_run.run_dir), "--out", str(tmp_path)]) == 0
     text = (tmp_path / "results.md").read_text()
-    assert "## 1-frame RPE trans at hard steps (m)" in text
-    assert "## 1-frame RPE rot at steps after a hard one (deg)" in text
+    assert "## RPE trans, hard steps (m)" in text
+    assert "## RPE rot, after-hard steps (deg)" in text
     assert "rpe_clean_trans,all (pooled)," in (tmp_path / "results.csv").read_text()

@@ -350,7 +350,7 @@ def test_hard_step_errors_get_tables_and_paired_differences(tmp_path: Path) -> N
     # after-hard has no value in any run: no table of dashes; the counts are no metric.
     assert list(metrics_of(runs)) == ["t_rel", "r_rel", "ate", "rpe_hard_trans"]
     text = runs_markdown(runs, stats)
-    title = "1-frame RPE trans at hard steps (m)"
+    title = "RPE trans, hard steps (m)"
     assert f"## {title}" in text
     assert "| all (pooled) | 0.110 ± 0.010 | 0.163 ± 0.015 | 0.500 |" in text
     # Differences 0.05, 0.04, 0.07: mean 0.05333, sd 0.015275, t_{0.975,2} = 4.302653.

@@ -37,7 +37,6 @@ import numpy as np
 
 from vo.data.hardframes import CLEAN as CLEAN_FRAME
 from vo.data.hardframes import KIND_CODES, HardFrames
-from vo.data.windows import evaluation_frames, evaluation_starts
 from vo.metrics.stats import ErrorStats, error_stats
 
 GROUPS: tuple[str, ...] = ("hard", "after", "clean")
@@ -160,6 +159,10 @@ def sequence_steps(hard: HardFrames | None, frames: int, seq_len: int, stride: i
         ``(M - 1,)`` int64 group codes of the steps between its used frames
         (`evaluation_frames`), one per pair of its 1-frame RPE.
     """
+    # Here, not at the top: vo.data.windows imports torch, which vo-collect (through
+    # vo.evaluation.scoring) never needs.
+    from vo.data.windows import evaluation_frames, evaluation_starts
+
     frame_idx = evaluation_frames(frames, stride)
     if hard is None:
         return np.full(frame_idx.size - 1, CLEAN, dtype=np.int64)

@@ -29,15 +29,15 @@ from vo.evaluation.scoring import POOLED, sequence_mean, split_key
 METRICS = {"t_rel": "t_rel (%)", "r_rel": "r_rel (deg/100 m)", "ate": "ATE (m)"}
 """Metrics of the tables: key in ``results.json`` -> title."""
 
-STEP_TITLES = {"hard": "hard steps", "after": "steps after a hard one", "clean": "clean steps"}
+STEP_TITLES = {"hard": "hard steps", "after": "after-hard steps", "clean": "clean steps"}
 """How the tables name the step groups of `vo.evaluation.hard_steps.GROUPS`."""
 
 OPTIONAL_METRICS = {
     "rpe_trans": "RPE trans (m/s)",
     **{
-        split_key(group, part): f"1-frame RPE {name} at {STEP_TITLES[group]} ({unit})"
+        split_key(group, part): f"RPE {part}, {STEP_TITLES[group]} ({unit})"
         for group in GROUPS
-        for part, name, unit in (("trans", "trans", "m"), ("rot", "rot", "deg"))
+        for part, unit in (("trans", "m"), ("rot", "deg"))
     },
 }
 """Metrics tabulated only when some run's ``results.json`` has a value of them
