@@ -35,7 +35,7 @@ from vo.evaluation.scoring import (
     summarise_evaluation,
     summary_row,
 )
-from vo.evaluation.tables import results_table, summary_table
+from vo.evaluation.tables import summary_table
 from vo.geometry.posefile import read_kitti_poses
 from vo.metrics import rpe
 from vo.results.collect import main as collect_main
@@ -170,9 +170,10 @@ def test_a_sequence_without_marks_keeps_a_rectangular_record_without_nan() -> No
     row = summary_row(score, None)
     assert math.isnan(row["rpe_hard_trans"]) and row["baseline_rpe_hard_trans"] is None
     assert row["hard_steps"] == 0 and row["clean_steps"] == 9
-    # table.md: every sequence has three rows, "–" where a group has no step.
-    table = results_table({"07": numbers(score)}, "kitti", "model")
-    assert "| 07 | hard | 0 | – | – |" in table and "| 07 | clean | 9 | 0.0200 | 0.500 |" in table
+    # The printed summary: every sequence has three rows, "–" where a group has no step.
+    table = summary_table({"07": row})
+    assert "| 07 | hard | 0 | – | – | – | – |" in table
+    assert "| 07 | clean | 9 | 0.0200 | – | 0.500 | – |" in table
     # Scored without steps, there is no split (and no record to misread as all clean).
     assert "hard" not in numbers(score_sequence(gt, est))
     with pytest.raises(Exception, match=r"\(3,\) step groups for 10 frames"):
@@ -279,7 +280,7 @@ def test_training_reports_the_split_in_results_json(hard_run: HardRun) -> None:
     "datamodule.stride) to write_scored (issue 26 part 2; edited by another engineer): "
     "remove this mark with that line",
 )
-def test_evaluation_writes_the_split_to_metrics_json_and_table(
+def test_evaluation_writes_the_split_to_metrics_json_and_prints_it(
     hard_run: HardRun, tmp_path: Path
 ) -> None:
     out = tmp_path / "eval"
@@ -301,7 +302,8 @@ def test_evaluation_writes_the_split_to_metrics_json_and_table(
     assert metrics["sequences"][seq]["hard"]["hard"]["rpe_trans_rmse"] == pytest.approx(
         results[seq]["rpe_hard_trans"], rel=1e-5
     )
-    assert f"| {seq} | hard | {results[seq]['hard_steps']} |" in (out / "table.md").read_text()
+    # Its printed summary (vo.evaluation.tables.step_table), the baseline's beside.
+    assert f"| {seq} | hard | {results[seq]['hard_steps']} |" in proc.stdout
     assert "| all (pooled) | after |" in proc.stdout
 
 

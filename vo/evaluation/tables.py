@@ -242,22 +242,19 @@ def step_table(results: Mapping[str, Mapping[str, object]]) -> str:
     """The 1-frame RPE of each step group per sequence (and pooled), three rows each.
 
     Args:
-        results: ``{sequence: row}`` with `POOLED` last where present, each row holding
-            `vo.evaluation.scoring.steps_key` counts and `vo.evaluation.scoring.split_key`
-            RMSEs (``rpe_hard_trans`` m, ``rpe_hard_rot`` deg, ...), and the baseline's
-            ``baseline_rpe_*`` when any row has them (columns of "–" where it is ``None``).
+        results: `vo.evaluation.scoring.summary_row` rows ``{sequence: row}`` (the pooled
+            one under `POOLED`), holding `vo.evaluation.scoring.steps_key` counts,
+            `vo.evaluation.scoring.split_key` RMSEs (``rpe_hard_trans`` m, ``rpe_hard_rot``
+            deg, ...) and the baseline's ``baseline_rpe_*`` ("–" where ``None``: no baseline).
 
     Returns:
         A Markdown table (sequence, group, steps, RPE trans, RPE rot, each followed by the
-        baseline's when present) and the `STEP_NOTE`.
+        baseline's) and the `STEP_NOTE`.
     """
-    baseline = any(
-        f"baseline_{split_key(g, 'trans')}" in values for values in results.values() for g in GROUPS
-    )
     parts = [("trans", "RPE trans (m)", 4), ("rot", "RPE rot (deg)", 3)]
     header = ["sequence", "group", "steps"]
     for _, title, _ in parts:
-        header += [title, *([f"baseline {title}"] if baseline else [])]
+        header += [title, f"baseline {title}"]
     lines = [_row(header), _row(["---", "---", "---:"] + ["---:"] * (len(header) - 3))]
     order = [s for s in results if s != POOLED] + ([POOLED] if POOLED in results else [])
     for seq in order:
@@ -270,9 +267,7 @@ def step_table(results: Mapping[str, Mapping[str, object]]) -> str:
                 MISSING if count is None else str(int(count)),  # type: ignore[call-overload]
             ]
             for part, _, digits in parts:
-                names = [split_key(group, part)]
-                names += [f"baseline_{split_key(group, part)}"] if baseline else []
-                for name in names:
+                for name in (split_key(group, part), f"baseline_{split_key(group, part)}"):
                     value = _finite(values.get(name))
                     cells.append(MISSING if value is None else f"{value:.{digits}f}")
             lines.append(_row(cells))
@@ -299,36 +294,13 @@ def results_table(
 
     Args:
         per_seq: ``{sequence: numbers}`` as `vo.evaluation.scoring.numbers` gives them (``t_rel``,
-            ``r_rel``, ``ate_rmse``, ``frames``, and `PER_SECOND` when scored; ``hard``
-            when split by step groups).
+            ``r_rel``, ``ate_rmse``, ``frames``, and `PER_SECOND` when scored).
         dataset_format: the dataset's trajectory format (``kitti`` or ``tum``).
         label: the row (Table 1) or column (Table 3) name of the method.
 
     Returns:
-        The table and the notes saying what its numbers are (``vo.eval``'s ``table.md``),
-        then, when every sequence's numbers hold ``hard``, its `step_table`.
+        The table and the notes saying what its numbers are (``vo.eval``'s ``table.md``).
     """
-    table = _paper_table(per_seq, dataset_format, label)
-    if per_seq and all("hard" in m for m in per_seq.values()):
-        table += "\n" + step_table({s: _split_row(m["hard"]) for s, m in per_seq.items()})  # type: ignore[arg-type]
-    return table
-
-
-def _split_row(record: Mapping[str, Mapping[str, object]]) -> dict[str, object]:
-    """A ``metrics.json`` ``hard`` record (`vo.evaluation.scoring.split_record`) as the
-    `step_table` row keys (`vo.evaluation.scoring.summary_row`'s)."""
-    row: dict[str, object] = {}
-    for group in GROUPS:
-        row[steps_key(group)] = record[group]["steps"]
-        row[split_key(group, "trans")] = record[group]["rpe_trans_rmse"]
-        row[split_key(group, "rot")] = record[group]["rpe_rot_rmse_deg"]
-    return row
-
-
-def _paper_table(
-    per_seq: Mapping[str, Mapping[str, object]], dataset_format: str, label: str
-) -> str:
-    """`results_table`'s Table 1 or Table 3 and its notes."""
     if dataset_format == "kitti":
         with_drift = {s: m for s, m in per_seq.items() if m["t_rel"] is not None}
         table = kitti_table({label: with_drift}, sequences=list(per_seq))
