@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 from tests.commands import run_module, run_train, train_env
 from tests.metrics.drives import random_drive
 from vo.data.hardframes import KIND_CODES, HardFrames, read_hard_frames
+from vo.errors import VOError
 from vo.evaluation.hard_steps import (
     AFTER,
     CLEAN,
@@ -176,7 +177,7 @@ def test_a_sequence_without_marks_keeps_a_rectangular_record_without_nan() -> No
     assert "| 07 | clean | 9 | 0.0200 | – | 0.500 | – |" in table
     # Scored without steps, there is no split (and no record to misread as all clean).
     assert "hard" not in numbers(score_sequence(gt, est))
-    with pytest.raises(Exception, match=r"\(3,\) step groups for 10 frames"):
+    with pytest.raises(VOError, match=r"s: \(3,\) step groups for 10 frames"):
         score_sequence(gt, est, steps=np.zeros(3, np.int64), name="s")
 
 
