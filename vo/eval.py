@@ -47,10 +47,13 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from vo.data.datamodule import VODataModule
+from vo.data.hardframes import KINDS
 from vo.data.images import scale_intrinsics
+from vo.data.sequence import ImageSequence
 from vo.data.windows import WindowDataset
 from vo.errors import ConfigError, reports_errors
 from vo.evaluation import recording, scoring
+from vo.evaluation.hard_steps import sequence_steps
 from vo.evaluation.inference import TracedNetwork, resolve_device, sequence_estimates
 from vo.evaluation.outputs import drift_plots, write_scored, write_unscored
 from vo.evaluation.streaming import StreamingVO
@@ -191,8 +194,19 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             per_seq[name] = write_unscored(run_dir, name, fmt, plane, stamps, est, plots)
         else:
             est = gt[0] @ est  # start on the ground truth, so that files and plots overlay
+            steps = sequence_steps(seq.hard, len(seq), datamodule.seq_len, datamodule.stride)
             per_seq[name], score = write_scored(
-                run_dir, name, fmt, plane, stamps, gt, est, align, plots, plain["rpe_seconds"]
+                run_dir,
+                name,
+                fmt,
+                plane,
+                stamps,
+                gt,
+                est,
+                align,
+                plots,
+                plain["rpe_seconds"],
+                steps,
             )
             scored[name] = (gt, stamps, score)
         if viewer:
@@ -200,7 +214,15 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             images = partial(network_frames, datamodule.dataset(split), number, frame_idx)
             records.append(
                 recording.SequenceRecord(
-                    name, frame_idx, stamps, est, gt, intrinsics, images, trace
+                    name,
+                    frame_idx,
+                    stamps,
+                    est,
+                    gt,
+                    intrinsics,
+                    images,
+                    trace,
+                    hard_kinds(seq, frame_idx),
                 )
             )
     if viewer:
@@ -239,6 +261,15 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     print(f"Outputs: {run_dir}")
     return metrics
+
+
+def hard_kinds(seq: ImageSequence, frame_idx: np.ndarray) -> np.ndarray | None:
+    """``(M,)`` the kind of each evaluated frame (`vo.data.hardframes.KINDS`, ``"clean"``), or
+    ``None`` when the sequence marks no hard frames."""
+    if seq.hard is None:
+        return None
+    names = np.array(("clean", *KINDS))
+    return names[seq.hard.kind[frame_idx]]
 
 
 @hydra.main(version_base="1.3", config_path="pkg://vo.conf", config_name="eval")
