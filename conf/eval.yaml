@@ -48,6 +48,10 @@ progress: true
 # Also write recording.rrd, every sequence frame by frame for a 3-D viewer: null (none) or
 # rerun (`rerun recording.rrd` opens it; needs `pip install -e ".[viewer]"`).
 viewer: null
+# Run the model with one part taken away (vo.models.probes.PROBES): none (as trained),
+# integrated, no_memory, shuffled_memory or no_observation. metrics.json records it; vo-collect
+# pairs it with the plain evaluation of the same checkpoint (--mean-over ckpt_path).
+probe: none
 
 hydra:
   # No .hydra/ folder: a second evaluation into the same run folder would rewrite it before

@@ -11,7 +11,7 @@ import torch
 from tests.models.compose import compose_loss
 from tests.models.test_network import random_poses, tiny_net
 from vo.errors import ConfigError
-from vo.geometry import targets_from_poses
+from vo.geometry.lie import targets_from_poses
 from vo.registry import LOSSES
 from vo.training.gradients import GradientNorms, gradient_norms
 

@@ -61,6 +61,7 @@ from vo.evaluation.tables import results_table, summary_table, unscored_line
 from vo.files import atomic_write_text, existing_outputs
 from vo.geometry.posefile import POSE_FORMATS
 from vo.metrics import ALIGNMENTS
+from vo.models.probes import check_probe
 from vo.training.config import to_plain, validate
 from vo.training.module import load_module
 
@@ -69,7 +70,16 @@ log = logging.getLogger(__name__)
 KEPT_FROM_CHECKPOINT = ("seq_len", "stride", "height", "width", "mean", "std")
 """Data keys that describe how the network was trained; a chosen data group keeps them."""
 
-OUTPUTS = ("config.yaml", "metrics.json", "table.md", "trajectories", "plots", recording.FILE)
+OUTPUTS = (
+    "config.yaml",
+    "overrides.yaml",
+    "metrics.json",
+    "results.json",
+    "table.md",
+    "trajectories",
+    "plots",
+    recording.FILE,
+)
 """What an evaluation writes into its run folder; any of them there means an earlier one."""
 
 FORMATS = ("auto", *POSE_FORMATS.names())
@@ -77,6 +87,9 @@ FORMATS = ("auto", *POSE_FORMATS.names())
 
 FRAMES_READ = 64
 """Frames read at a time for the recording's images (bounds the memory they take)."""
+
+NO_PROBE = "none"
+"""The ``probe`` value that runs the model as trained."""
 
 
 def data_overrides(overrides: Sequence[str]) -> set[str]:
@@ -133,6 +146,16 @@ def _eval_settings(plain: Mapping[str, Any]) -> None:
     for key in ("carry_state", "streaming", "plots", "progress"):
         if not isinstance(plain[key], bool):
             raise ConfigError(f"{key}={plain[key]!r}: expected true or false")
+    probe_setting(plain["probe"])
+
+
+def probe_setting(value: Any) -> str | None:
+    """The probe of the ``probe`` key: ``None`` for ``none`` (the model as trained).
+
+    Raises:
+        ConfigError: neither ``none`` nor a probe of `vo.models.probes.PROBES`.
+    """
+    return None if value == NO_PROBE else check_probe(value)
 
 
 def network_frames(
@@ -164,6 +187,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     data_cfg = eval_data_config(cfg, trained, data_overrides(hydra_cfg.overrides.task))
     validate({**module.cfg, "data": data_cfg})
     atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml({**plain, "data": data_cfg}))
+    # The command line's overrides, as vo.train's .hydra/overrides.yaml (this folder has no
+    # .hydra): vo-collect labels and pairs evaluations by them.
+    atomic_write_text(run_dir / "overrides.yaml", OmegaConf.to_yaml(list(hydra_cfg.overrides.task)))
     size = (data_cfg["height"], data_cfg["width"])
     trained_size = (trained["height"], trained["width"])
     if size != trained_size:
@@ -180,6 +206,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     streaming = asked or datamodule.streamed
     # Traced only for a recording: a plain evaluation copies nothing of the memory's work.
     net = TracedNetwork(module.net) if viewer else module.net
+    net.probe = probe_setting(plain["probe"])
     stream = StreamingVO(net, datamodule.seq_len, plain["carry_state"]) if streaming else None
     per_seq: dict[str, dict[str, Any]] = {}
     scored: dict[str, tuple[np.ndarray, scoring.SequenceScore]] = {}
@@ -238,6 +265,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         "stride": datamodule.stride,
         "image_size": [datamodule.height, datamodule.width],
         "device": str(device),
+        "probe": plain["probe"],
         "plot_plane": plane,
         "sequences": per_seq,
         "pooled": None,
@@ -252,6 +280,11 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         with_truth = {s: per_seq[s] for s in scored}
         table = results_table(with_truth, datamodule.trajectory_format, plain["label"])
         atomic_write_text(run_dir / "table.md", table)
+        # vo.train's record: vo-collect reads evaluations as runs (a probe against none).
+        atomic_write_text(
+            run_dir / "results.json",
+            json.dumps(scoring.finite_rows(summary.rows()), indent=2, sort_keys=True),
+        )
         print(table)
         print(summary_table(summary.rows()))
         print(note)

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import os
 import shlex
 import sys
@@ -36,6 +35,7 @@ from vo.data.datamodule import VODataModule
 from vo.data.sampling import LoaderPositionCallback
 from vo.errors import ConfigError, reports_errors
 from vo.evaluation.figures import write_plane
+from vo.evaluation.scoring import finite_rows
 from vo.evaluation.tables import summary_table
 from vo.files import FULL_DISK, OutputError, atomic_write_text, existing_outputs
 from vo.geometry.posefile import write_kitti_poses
@@ -272,7 +272,7 @@ def _train(cfg: DictConfig, folder: RunFolder, started: TrainingStarted) -> dict
         if trainer.is_global_zero:
             atomic_write_text(
                 run_dir / "results.json",
-                json.dumps(_finite(results), indent=2, sort_keys=True),
+                json.dumps(finite_rows(results), indent=2, sort_keys=True),
                 overwrite=True,
             )
             for seq, (gt, est) in module.val_trajectories.items():
@@ -323,14 +323,6 @@ def _interrupted_line(stop: TrainingInterrupted) -> str:
     if stop.requeued is not None:
         return f"{head}; requeued SLURM job {stop.requeued}, which resumes from it"
     return f"{head}; resume with: {resume_command()}"
-
-
-def _finite(results: dict[str, Any]) -> dict[str, Any]:
-    """JSON has no NaN: sequences too short for drift segments report null."""
-    return {
-        seq: {k: (v if math.isfinite(v) else None) for k, v in r.items()}
-        for seq, r in results.items()
-    }
 
 
 @hydra.main(version_base="1.3", config_path="pkg://vo.conf", config_name="train")

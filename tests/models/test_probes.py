@@ -7,7 +7,7 @@ import torch
 
 from tests.models.test_network import tiny_net
 from vo.errors import ConfigError
-from vo.geometry import integrate, pose_to_vec, vec_to_pose
+from vo.geometry.lie import integrate, pose_to_vec, vec_to_pose
 from vo.models.network import BeyondTrackingNet, NetworkOutput
 from vo.models.probes import PROBES, probing
 

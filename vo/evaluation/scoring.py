@@ -255,6 +255,17 @@ def split_record(split: Mapping[str, StepErrors]) -> dict[str, dict[str, Any]]:
     }
 
 
+def finite_rows(
+    rows: Mapping[str, Mapping[str, float | None]],
+) -> dict[str, dict[str, float | None]]:
+    """`summary_row` records with NaN as ``None``: JSON has no NaN (a sequence too short for
+    drift segments, an empty step group). What ``results.json`` holds."""
+    return {
+        seq: {k: None if v is None else finite(v) for k, v in row.items()}
+        for seq, row in rows.items()
+    }
+
+
 def numbers(score: SequenceScore | PooledScore) -> dict[str, Any]:
     """The JSON-ready numbers ``metrics.json`` holds (t_rel %, r_rel deg/100 m, metres, RPE
     rotation in degrees, RPE per second in m/s when scored): a sequence's, with its path

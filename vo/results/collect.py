@@ -5,10 +5,14 @@ Used by ``tools/collect_results.py`` and the notebook ``notebooks/ablation_repor
     python tools/collect_results.py outputs/train/multiruns/<time> [more run folders ...]
         [--out DIR] [--mean-over seed]
 
-A run is a folder holding ``results.json`` (written by ``python -m vo.train``), its
-``config.yaml`` and Hydra's ``.hydra/overrides.yaml``. Columns are the runs, named by the
-overrides that differ between them (``variant=tracking``, ``data.seq_len=7``), in job
-order. The script writes, into ``--out`` (default: the first folder given):
+A run is a folder holding ``results.json`` (written by ``python -m vo.train``, or by
+``python -m vo.eval``), its ``config.yaml`` and its overrides (Hydra's ``.hydra/overrides.yaml``,
+``overrides.yaml`` for an evaluation; ``hydra.*`` overrides are left out). Evaluations of one
+checkpoint as trained and probed (``probe=no_memory``) compare with ``--mean-over ckpt_path
+--reference probe=none``: each probe paired with the plain evaluation of the same checkpoint.
+Columns are the runs, named by the overrides that differ between them (``variant=tracking``,
+``data.seq_len=7``), in job order. The script writes, into ``--out`` (default: the first
+folder given):
 
 - ``results.md``: one Markdown table per metric (t_rel %, r_rel deg/100 m, ATE m); rows are
   the validation sequences, their mean and the devkit's pooled value (every drift segment /
@@ -93,11 +97,16 @@ def read_run(folder: Path) -> Run:
         raise DataError(result_file, f"not valid JSON ({err.msg})", line=err.lineno) from None
     if not isinstance(results, dict) or not all(isinstance(v, dict) for v in results.values()):
         raise DataError(result_file, "expected {sequence: {metric: value}} as vo.train writes")
-    overrides_file = folder / ".hydra" / "overrides.yaml"
-    overrides = _read_yaml(overrides_file) if overrides_file.exists() else []
+    # vo.train's are Hydra's (.hydra/); vo.eval writes its own beside its results.
+    found = [
+        f for f in (folder / ".hydra" / "overrides.yaml", folder / "overrides.yaml") if f.exists()
+    ]
+    overrides = _read_yaml(found[0]) if found else []
     config_file = folder / "config.yaml"
     config = _read_yaml(config_file) if config_file.exists() else {}
-    return Run(folder, [str(o) for o in overrides or []], results, config or {})
+    # hydra.* overrides (the run folder, the launcher) say where a run went, not what it is.
+    kept = [str(o) for o in overrides or [] if not override_key(str(o)).startswith("hydra.")]
+    return Run(folder, kept, results, config or {})
 
 
 def incomplete_jobs(folders: list[Path]) -> list[Path]:
