@@ -22,6 +22,9 @@ call) is causal by construction, which is why `vo.streaming.StreamingVO` feeds a
 With the ``none`` memory policy steps 3-5 do not exist (no parameters are built) and the
 absolute poses are the integrated relative poses.
 
+Probes (`vo.models.probes`, ``net.probe``): run a trained network with one part taken away
+(its memory, the refiner's observation, or the refiner itself) to measure what it uses.
+
 Order of work in a call over ``K`` steps: tracking does not depend on steps 3-5, so
 `BeyondTrackingNet.track` runs it for all ``K`` steps first (its input convolution and pose
 head batched over the steps), then `BeyondTrackingNet.refine` runs steps 3-5 step by step
@@ -53,6 +56,7 @@ from vo.geometry import full_precision, integrate, pose_to_vec, vec_to_pose
 from vo.models.attention import AttentionResult
 from vo.models.convlstm import LSTMState
 from vo.models.memory import MemoryPolicy, MemoryState, empty_memory
+from vo.models.probes import check_probe
 from vo.models.refiner import Refiner
 from vo.registry import ATTENTIONS, ENCODERS, MEMORY_POLICIES, TRACKERS, check_keys
 
@@ -214,6 +218,16 @@ class BeyondTrackingNet(nn.Module):
         self.memory_policy = memory
         self.attention = attention
         self.refiner = refiner
+        self._probe: str | None = None
+
+    @property
+    def probe(self) -> str | None:
+        """The part taken away in every call (`vo.models.probes.PROBES`), ``None``: none."""
+        return self._probe
+
+    @probe.setter
+    def probe(self, name: str | None) -> None:
+        self._probe = check_probe(name)
 
     @property
     def slots(self) -> int:
@@ -307,6 +321,8 @@ class BeyondTrackingNet(nn.Module):
         refiner_state = state.refiner
         with record_function("vo.memory_attention"):
             observations = self.refiner.observe(features.flatten(0, 1)).unflatten(0, (b, k))
+        if self.probe == "no_observation":
+            observations = torch.zeros_like(observations)
         window = self.memory_policy.scope == "window"
         if window:
             with record_function("vo.memory_attention"):
@@ -321,7 +337,7 @@ class BeyondTrackingNet(nn.Module):
                     memory, store = self.memory_policy.step(
                         memory, hidden[:, i], tracked.poses[:, i]
                     )
-                result = self.attention(guide, memory.slots, memory.mask, observations[:, i])
+                result = self.attention(guide, self._read(memory), memory.mask, observations[:, i])
             with record_function("vo.refiner"):
                 refiner_state = self.refiner.recur(result.memory, result.observation, refiner_state)
             guide = refiner_state[0]
@@ -335,6 +351,19 @@ class BeyondTrackingNet(nn.Module):
             absolute, torch.stack(masks, 1), torch.stack(stores, 1), memory, refiner_state, guide
         )
         return out, attended
+
+    def _read(self, memory: MemoryState) -> Tensor:
+        """The slots ``(B, N, C, h, w)`` the attention reads: the buffer's, or a probe's."""
+        if self.probe == "no_memory":
+            return torch.zeros_like(memory.slots)
+        if self.probe == "shuffled_memory":
+            if memory.slots.shape[0] < 2:
+                raise ValueError(
+                    "probe shuffled_memory reads another batch item's memory: it needs a batch "
+                    f"of at least 2, got {memory.slots.shape[0]}"
+                )
+            return memory.slots.roll(-1, 0)
+        return memory.slots
 
     def _run(
         self, features: Tensor, state: NetworkState
@@ -358,9 +387,12 @@ class BeyondTrackingNet(nn.Module):
         def stacked(values: list[Tensor | None]) -> Tensor | None:
             return None if values[0] is None else torch.stack(values, 1)  # type: ignore[arg-type]
 
+        # The integrated probe keeps the refining branch running (its state continues the
+        # stream as usual) and reports the tracker's own absolute poses instead.
+        absolute = pose_to_vec(tracked.poses) if self.probe == "integrated" else refined.abs
         output = NetworkOutput(
             rel=tracked.rel,
-            abs=refined.abs,
+            abs=absolute,
             memory_mask=refined.memory_mask,
             stored=refined.stored,
             attention=stacked([a.temporal for a in attended]),
