@@ -22,3 +22,9 @@ refiner:
   kernel_size: 3
   # Hidden channels of the absolute-pose head (3x3 conv before pooling and the linear layer).
   head_channels: 128
+  # Carry the refining ConvLSTM's state from step to step (true: the paper); false starts each
+  # step from zeros, so the absolute pose must come from memory + observation (issue 26).
+  recurrent: true
+  # Training only: probability in [0, 1) that a step's observation is zeroed per window, so the
+  # refiner must take that step's motion from the memory (0: the paper; issue 26).
+  observation_dropout: 0.0

@@ -20,8 +20,15 @@ observation ``X_t`` ``(B, C, h, w)``.
   (``val/attention_entropy_ratio``, 1 = the ``average`` ablation).
 
 Plugins: ``spatial_temporal`` (the paper), ``temporal`` (``beta = 1``, ``X' = X``),
-``average`` (uniform ``alpha`` over the valid slots, ``beta = 1``). None has learned
-parameters.
+``average`` (uniform ``alpha`` over the valid slots, ``beta = 1``): none has learned
+parameters. ``learned`` (an extension, issue 26) compares learned projections instead: the
+guide is the refiner's ConvLSTM output and the slots are the tracker's, two networks whose
+feature spaces nothing aligns, so their raw cosine carries no trained meaning (on the street
+benchmark it gave an entropy ratio of 0.999). ``learned`` maps the guide by a 1x1 conv
+``W_q`` and every slot by a 1x1 conv ``W_k`` to ``key_channels`` channels and takes
+``alpha_i = softmax_i (s * cos(W_q O, W_k m_i))`` with a learned temperature ``s``
+(``s = exp(log_scale)``, starting at ``init_scale``); ``M' = sum_i alpha_i m_i`` and
+``X' = X`` (no channel weights).
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ import torch
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
+from vo.models.init import init_conv
 from vo.registry import ATTENTIONS
 
 COS_EPS = 1e-8
@@ -91,14 +99,16 @@ def _total_norms(channel_norms: Tensor) -> Tensor:
     return (channel_norms * channel_norms).sum(-1).clamp_min(COS_EPS**2).sqrt()
 
 
-def temporal_weights(guide: Tensor, slots: Tensor, mask: Tensor, scale: float = 1.0) -> Tensor:
+def temporal_weights(
+    guide: Tensor, slots: Tensor, mask: Tensor, scale: float | Tensor = 1.0
+) -> Tensor:
     """``alpha_i = softmax_i (scale * cos(O, m_i))`` over the valid slots.
 
     Args:
         guide: ``(B, C, h, w)``.
         slots: ``(B, N, C, h, w)``.
         mask: ``(B, N)`` bool.
-        scale: multiplies the cosines (1: the paper).
+        scale: multiplies the cosines (1: the paper); a scalar tensor for a learned one.
 
     Returns:
         ``(B, N)``.
@@ -255,6 +265,44 @@ class TemporalAttention(nn.Module):
         """Select memory by ``alpha`` (shapes in the module docstring)."""
         _check(guide, slots, mask, observation, spatial=False)
         alpha = temporal_weights(guide, slots, mask, self.temporal_scale)
+        return AttentionResult(torch.einsum("bn,bnchw->bchw", alpha, slots), observation, alpha)
+
+
+@ATTENTIONS.register(
+    "learned", "softmax of scaled cosines of learned query/key projections over slots (extension)"
+)
+class LearnedAttention(nn.Module):
+    """Temporal attention on learned projections of the guide and the slots, with a learned
+    temperature (module docstring); ``beta = 1`` and ``X' = X``.
+
+    Args:
+        channels: channels ``C`` of the guide and of the slots (the tracker's; given by the
+            network builder).
+        key_channels: channels of the query and key projections (1x1 convs).
+        init_scale: initial temperature ``s`` multiplying the cosines (> 0); at 1 the
+            weights of any two slots differ at most ``e^2`` times, as in the paper's.
+    """
+
+    def __init__(self, channels: int, key_channels: int = 64, init_scale: float = 10.0) -> None:
+        super().__init__()
+        for key, value in (("channels", channels), ("key_channels", key_channels)):
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ConfigError(f"model.attention.{key}={value!r}: expected a positive integer")
+        self.query = nn.Conv2d(channels, key_channels, 1)
+        self.key = nn.Conv2d(channels, key_channels, 1)
+        init_conv(self.query)
+        init_conv(self.key)
+        self.log_scale = nn.Parameter(
+            torch.tensor(math.log(_check_scale("init_scale", init_scale)))
+        )
+
+    def forward(
+        self, guide: Tensor, slots: Tensor, mask: Tensor, observation: Tensor
+    ) -> AttentionResult:
+        """Select memory by ``alpha`` of the projected guide and slots (module docstring)."""
+        _check(guide, slots, mask, observation, spatial=False)
+        keys = self.key(slots.flatten(0, 1)).unflatten(0, slots.shape[:2])
+        alpha = temporal_weights(self.query(guide), keys, mask, self.log_scale.exp())
         return AttentionResult(torch.einsum("bn,bnchw->bchw", alpha, slots), observation, alpha)
 
 

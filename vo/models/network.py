@@ -58,7 +58,14 @@ from vo.models.convlstm import LSTMState
 from vo.models.memory import MemoryPolicy, MemoryState, empty_memory
 from vo.models.probes import check_probe
 from vo.models.refiner import Refiner
-from vo.registry import ATTENTIONS, ENCODERS, MEMORY_POLICIES, TRACKERS, check_keys
+from vo.registry import (
+    ATTENTIONS,
+    ENCODERS,
+    MEMORY_POLICIES,
+    TRACKERS,
+    accepted_keys,
+    check_keys,
+)
 
 log = logging.getLogger(__name__)
 
@@ -323,6 +330,8 @@ class BeyondTrackingNet(nn.Module):
             observations = self.refiner.observe(features.flatten(0, 1)).unflatten(0, (b, k))
         if self.probe == "no_observation":
             observations = torch.zeros_like(observations)
+        elif self.training:
+            observations = self.refiner.drop_observations(observations)
         window = self.memory_policy.scope == "window"
         if window:
             with record_function("vo.memory_attention"):
@@ -516,6 +525,14 @@ def build_network(model_cfg: Mapping[str, Any] | DictConfig) -> BeyondTrackingNe
             f"{cfg['memory']['name']!r} needs tracker feature maps for the refiner's attention; "
             "use model/memory=none with it (variant=deepvo) or a convolutional tracker"
         )
-    attention = ATTENTIONS.build(_section(cfg, "attention"))
+    attention_cfg = _section(cfg, "attention")
+    # An attention with learned projections is told the slots' channels, as a tracker is
+    # told the encoder's; the paper's attentions have no parameters and take none.
+    extra = {}
+    if "name" in attention_cfg:
+        factory = ATTENTIONS.get(str(attention_cfg["name"]), "model.attention.name").factory
+        if "channels" in accepted_keys(factory):
+            extra["channels"] = tracker.out_channels
+    attention = ATTENTIONS.build(attention_cfg, **extra)
     refiner = _build_refiner(_section(cfg, "refiner"), tracker.out_channels, encoder.out_channels)
     return BeyondTrackingNet(encoder, tracker, policy, attention, refiner)

@@ -30,6 +30,15 @@ class Refiner(nn.Module):
             ``memory_channels``.
         kernel_size: ConvLSTM kernel size.
         head_channels: hidden channels of the pose head.
+        recurrent: carry ``U^A``'s state from step to step (the paper). ``False`` (an
+            extension, issue 26) starts every step from the zero state, so the absolute pose
+            cannot be integrated by the refiner itself and must come from the memory and the
+            observation; ``O^A_{t-1}`` still guides the next step's attention.
+        observation_dropout: in training, the probability (in ``[0, 1)``) that a step's
+            observation is replaced by zeros for a batch item, before the attention (as the
+            ``no_observation`` probe does at every step); 0 is the paper. The refiner must
+            then take that step's motion from the memory (with window scope also from the
+            states of later frames). Evaluation never drops.
     """
 
     def __init__(
@@ -39,8 +48,20 @@ class Refiner(nn.Module):
         fusion_channels: int | None = None,
         kernel_size: int = 3,
         head_channels: int = 128,
+        recurrent: bool = True,
+        observation_dropout: float = 0.0,
     ) -> None:
         super().__init__()
+        if not isinstance(recurrent, bool):
+            raise ConfigError(f"model.refiner.recurrent={recurrent!r}: expected true or false")
+        p = observation_dropout
+        if not isinstance(p, int | float) or isinstance(p, bool) or not 0 <= p < 1:
+            raise ConfigError(
+                f"model.refiner.observation_dropout={p!r}: expected a probability in [0, 1) "
+                "(0: the paper, no dropout)"
+            )
+        self.recurrent = recurrent
+        self.observation_dropout = float(p)
         fused = memory_channels if fusion_channels is None else fusion_channels
         if not isinstance(fused, int) or isinstance(fused, bool) or fused < 1:
             raise ConfigError(
@@ -64,6 +85,16 @@ class Refiner(nn.Module):
     def observe(self, features: Tensor) -> Tensor:
         """The observation the attention sees: ``X_t (B, C_x, h, w)`` -> ``(B, C, h, w)``."""
         return features if self.project is None else self.project(features)
+
+    def drop_observations(self, observations: Tensor) -> Tensor:
+        """Observation dropout (training): ``(B, K, C, h, w)`` with each ``(b, k)`` map
+        replaced by zeros with probability ``observation_dropout`` (none at 0)."""
+        if self.observation_dropout == 0:
+            return observations
+        keep = torch.rand(observations.shape[:2], device=observations.device)
+        keep = keep >= self.observation_dropout
+        # No rescaling by 1 / (1 - p): the refiner is never shown a kept map at another scale.
+        return observations * keep[..., None, None, None].to(observations.dtype)
 
     def forward(
         self, memory: Tensor, observation: Tensor, state: LSTMState | None = None
@@ -94,4 +125,6 @@ class Refiner(nn.Module):
         Returns:
             ``(h, c)`` of ``U^A``; ``h`` is ``O^A_t``.
         """
-        return self.cell(self.fuse(torch.cat((memory, observation), 1)), state)
+        return self.cell(
+            self.fuse(torch.cat((memory, observation), 1)), state if self.recurrent else None
+        )

@@ -1,0 +1,147 @@
+"""Design extensions of issue 26: learned attention, a refiner without its own recurrence,
+observation dropout. Each is off in the paper's configuration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from tests.models.compose import compose_model
+from tests.models.test_attention import B, C, N, hand_temporal, inputs
+from tests.models.test_network import TINY, tiny_net
+from vo.errors import ConfigError
+from vo.models.attention import LearnedAttention
+from vo.models.network import build_network
+from vo.models.refiner import Refiner
+from vo.registry import ATTENTIONS
+
+
+def identity_projections(attention: LearnedAttention) -> None:
+    with torch.no_grad():
+        for conv in (attention.query, attention.key):
+            conv.weight.copy_(torch.eye(C, dtype=conv.weight.dtype)[..., None, None])
+            conv.bias.zero_()
+
+
+def test_learned_attention_with_identity_projections_is_the_scaled_cosine_softmax() -> None:
+    guide, slots, mask, observation = inputs()
+    attention = LearnedAttention(channels=C, key_channels=C, init_scale=7.0).double()
+    identity_projections(attention)
+    result = attention(guide, slots, mask, observation)
+    # The temperature is stored as a float32 log: 7 to about 1e-7 relative.
+    weights = hand_temporal(guide, slots, mask, 7.0)
+    np.testing.assert_allclose(result.temporal.detach().numpy(), weights, rtol=1e-6, atol=1e-12)
+    expected = np.einsum("bn,bnchw->bchw", weights, slots.numpy())
+    np.testing.assert_allclose(result.memory.detach().numpy(), expected, rtol=1e-6, atol=1e-9)
+    assert result.observation is observation and result.spatial is None
+    assert float(attention.log_scale.detach().exp()) == pytest.approx(7.0)
+
+
+def test_learned_attention_projects_before_comparing() -> None:
+    # A key projection that keeps only channel 0: the weights are the softmax of the cosines
+    # of the guide's and the slots' channel 0 maps, by hand.
+    guide, slots, mask, observation = inputs(1)
+    attention = LearnedAttention(channels=C, key_channels=1, init_scale=3.0).double()
+    with torch.no_grad():
+        for conv in (attention.query, attention.key):
+            conv.weight.zero_()
+            conv.weight[0, 0] = 1.0
+            conv.bias.zero_()
+    alpha = attention(guide, slots, mask, observation).temporal.detach().numpy()
+    expected = hand_temporal(guide[:, :1], slots[:, :, :1], mask, 3.0)
+    np.testing.assert_allclose(alpha, expected, rtol=1e-6, atol=1e-12)
+
+
+def test_learned_attention_trains_its_projections_and_temperature() -> None:
+    guide, slots, mask, observation = inputs(2)
+    attention = LearnedAttention(channels=C, key_channels=3).double()
+    result = attention(guide, slots, mask, observation)
+    (result.memory * torch.randn_like(result.memory)).sum().backward()
+    for name, param in attention.named_parameters():
+        assert param.grad is not None and param.grad.abs().sum() > 0, name
+    assert (result.temporal[~mask] == 0).all()
+    np.testing.assert_allclose(result.temporal.sum(-1).detach().numpy(), np.ones(B), atol=1e-12)
+    assert result.temporal.shape == (B, N)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"key_channels": 0}, "key_channels=0"),
+        ({"init_scale": 0.0}, "init_scale=0.0"),
+        ({"init_scale": math.inf}, "init_scale=inf"),
+    ],
+)
+def test_learned_attention_refuses_bad_settings(kwargs: dict, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        LearnedAttention(channels=C, **kwargs)
+
+
+def test_the_network_builder_gives_the_learned_attention_the_trackers_channels() -> None:
+    net = tiny_net("parallax", "learned")
+    assert net.attention.key.in_channels == net.tracker.out_channels == 16
+    # The paper's attentions take no channels and get none.
+    assert not list(tiny_net("parallax", "spatial_temporal").attention.parameters())
+    with pytest.raises(ConfigError, match="accepts"):
+        build_network(compose_model([*TINY, "model/attention=learned", "+model.attention.x=1"]))
+
+
+def test_the_papers_refiner_settings_are_the_defaults() -> None:
+    cfg = compose_model(TINY)["refiner"]
+    assert cfg["recurrent"] is True and cfg["observation_dropout"] == 0.0
+    assert ATTENTIONS.get("learned").factory is LearnedAttention
+
+
+def refiner(**kwargs) -> Refiner:
+    torch.manual_seed(0)
+    return Refiner(8, 8, head_channels=4, **kwargs).double()
+
+
+def test_a_refiner_without_recurrence_starts_every_step_from_zeros() -> None:
+    g = torch.Generator().manual_seed(3)
+    m, o = (torch.randn(2, 8, 3, 4, generator=g, dtype=torch.float64) for _ in range(2))
+    state = tuple(torch.randn(2, 8, 3, 4, generator=g, dtype=torch.float64) for _ in range(2))
+    plain, flat = refiner(), refiner(recurrent=False)
+    flat.load_state_dict(plain.state_dict())  # the same parameters: the flag adds none
+    torch.testing.assert_close(flat.recur(m, o, state), plain.recur(m, o, None))
+    assert not torch.allclose(plain.recur(m, o, state)[0], plain.recur(m, o, None)[0])
+
+
+def test_observation_dropout_zeroes_the_drawn_steps_in_training_only() -> None:
+    obs = torch.randn(4, 6, 8, 3, 4, dtype=torch.float64)
+    ref = refiner(observation_dropout=0.4)
+    torch.manual_seed(11)
+    dropped = ref.drop_observations(obs)
+    torch.manual_seed(11)
+    keep = torch.rand(4, 6) >= 0.4  # the same draw, by hand
+    assert 0 < keep.sum() < keep.numel()
+    torch.testing.assert_close(dropped, obs * keep[..., None, None, None], rtol=0, atol=0)
+    assert refiner().drop_observations(obs) is obs
+    # In the network: evaluation never drops; training does.
+    torch.manual_seed(1)
+    net = tiny_net("all", "spatial_temporal", ["model.refiner.observation_dropout=0.9"], seq_len=5)
+    torch.manual_seed(1)
+    paper = tiny_net("all", "spatial_temporal", seq_len=5)
+    images = torch.randn(2, 5, 3, 64, 64)
+    net.eval(), paper.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(net(images).abs, paper(images).abs, rtol=0, atol=0)
+        net.train(), paper.train()
+        torch.manual_seed(2)
+        assert (net(images).abs - paper(images).abs).abs().max() > 1e-6
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"observation_dropout": 1.0}, "observation_dropout=1.0"),
+        ({"observation_dropout": -0.1}, "observation_dropout=-0.1"),
+        ({"recurrent": 1}, "recurrent=1"),
+    ],
+)
+def test_bad_refiner_settings_are_refused(kwargs: dict, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        Refiner(8, 8, **kwargs)
