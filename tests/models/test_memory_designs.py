@@ -4,6 +4,7 @@ observation dropout. Each is off in the paper's configuration."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ import torch
 from tests.models.compose import compose_model
 from tests.models.test_attention import B, C, N, hand_temporal, inputs
 from tests.models.test_network import TINY, tiny_net
+from tests.tiny import compose_train
 from vo.errors import ConfigError
 from vo.models.attention import LearnedAttention
 from vo.models.network import build_network
@@ -145,3 +147,14 @@ def test_observation_dropout_zeroes_the_drawn_steps_in_training_only() -> None:
 def test_bad_refiner_settings_are_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         Refiner(8, 8, **kwargs)
+
+
+def test_the_learned_drop_variant_changes_only_attention_and_dropout(tmp_path: Path) -> None:
+    full = compose_train(["variant=full"], tmp_path)
+    drop = compose_train(["variant=learned_drop"], tmp_path)
+    assert drop.model.attention.name == "learned" and drop.variant == "learned_drop"
+    assert drop.model.refiner.observation_dropout == 0.3
+    assert drop.model.memory == full.model.memory and drop.model.tracker == full.model.tracker
+    assert {k: v for k, v in drop.model.refiner.items() if k != "observation_dropout"} == {
+        k: v for k, v in full.model.refiner.items() if k != "observation_dropout"
+    }
