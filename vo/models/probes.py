@@ -4,9 +4,10 @@ A probe answers "does the trained model use this part?": evaluate the same check
 the same sequences as trained and with the part replaced, and compare the scores. Set one
 with ``net.probe = NAME`` or, scoped, ``with probing(net, NAME): ...``; ``None`` (the
 default) runs the network as trained. The network reads the setting in every call, so
-`vo.inference` and `vo.streaming` need nothing else. No probe changes a parameter, the
-store decisions, or the state a later call continues from (the real buffer is kept; only
-what the attention reads is replaced).
+`vo.evaluation.inference` and `vo.evaluation.streaming` need nothing else (``python -m vo.eval
+probe=NAME`` sets it). No probe changes a parameter, the store decisions, or the state a
+later call continues from (the real buffer is kept; only what the attention reads is
+replaced).
 
 A part that a network does not have is already taken away: on a tracking-only network
 (memory ``none``) every probe leaves the output unchanged.
