@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -10,9 +11,12 @@ import torch
 
 from tests.models.compose import compose_loss
 from tests.models.test_network import random_poses, tiny_net
+from tests.tiny import TINY, compose_train
 from vo.errors import ConfigError
 from vo.geometry.lie import targets_from_poses
 from vo.registry import LOSSES
+from vo.training.callbacks import build_callbacks
+from vo.training.config import to_plain
 from vo.training.gradients import GradientNorms, gradient_norms
 
 
@@ -79,3 +83,16 @@ def test_the_callback_logs_every_n_steps() -> None:
 def test_every_n_steps_must_be_a_positive_integer(value: object) -> None:
     with pytest.raises(ConfigError, match="expected a positive integer"):
         GradientNorms(every_n_steps=value)  # type: ignore[arg-type]
+
+
+def test_the_callbacks_config_turns_the_logging_on_and_checks_its_keys(tmp_path: Path) -> None:
+    def built(*overrides: str) -> list[object]:
+        return build_callbacks(to_plain(compose_train([*TINY, *overrides], tmp_path)), tmp_path)
+
+    assert not any(isinstance(c, GradientNorms) for c in built())
+    (watch,) = [
+        c for c in built("+callbacks.grad_norms.every_n_steps=7") if isinstance(c, GradientNorms)
+    ]
+    assert watch.every_n_steps == 7
+    with pytest.raises(ConfigError, match=r"callbacks\.grad_norms"):
+        built("+callbacks.grad_norms.every=7")

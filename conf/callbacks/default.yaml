@@ -33,6 +33,11 @@ weight_watch:
   # A part whose largest weight is below this is reported as collapsed (an empty mapping
   # takes vo.training.callbacks.COLLAPSED, the same 1e-6).
   threshold: 1.0e-6
+# Log grad/<part>_norm (encoder, tracker, attention, the refiner's fusion split into its
+# memory and observation inputs, cell, head) every every_n_steps optimiser steps, before
+# clipping (vo.training.gradients.GradientNorms): whether the loss trains the memory path.
+# null (the default) turns it off; on: +callbacks.grad_norms.every_n_steps=50.
+grad_norms: null
 # Ctrl-C (SIGINT) and SIGTERM during training save checkpoints/last.ckpt at the step in
 # progress and stop with exit status 130 / 143, printing the command that resumes the run
 # (vo.training.callbacks.GracefulStop); under SLURM so does the requeue signal, which then requeues

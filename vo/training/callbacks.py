@@ -44,6 +44,7 @@ from vo.files import atomic_write
 from vo.models.encoders import freeze_batch_norm
 from vo.registry import LOGGERS, check_keys
 from vo.training.checkpoints import read_checkpoint
+from vo.training.gradients import GradientNorms
 
 log = logging.getLogger(__name__)
 
@@ -501,8 +502,8 @@ class BatchNormFreeze(Callback):
 
 def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
     """Checkpointing (``last.ckpt`` every ``every_n_train_steps`` steps, plus the best by
-    ``monitor`` after each validation), LR monitor, RNG state, `WeightWatch` and
-    `BatchNormFreeze`."""
+    ``monitor`` after each validation), LR monitor, RNG state, `WeightWatch`,
+    `BatchNormFreeze`, `vo.training.gradients.GradientNorms` and `GracefulStop`."""
     options = cfg.get("callbacks") or {}
     ckpt = dict(options.get("checkpoint") or {})
     folder = run_dir / "checkpoints"
@@ -548,6 +549,15 @@ def build_callbacks(cfg: dict[str, Any], run_dir: Path) -> list[Callback]:
         callbacks.append(WeightWatch(**watch))
     if options.get("freeze_batch_norm_at") is not None:
         callbacks.append(BatchNormFreeze(options["freeze_batch_norm_at"]))
+    grads = options.get("grad_norms")
+    if grads is not None:
+        check_keys(
+            GradientNorms,
+            grads,
+            "callbacks.grad_norms",
+            hint=" (every_n_steps: a positive number of steps), or callbacks.grad_norms=null",
+        )
+        callbacks.append(GradientNorms(**grads))
     # Last: a Checkpoint, which Lightning runs after the other callbacks, here after the
     # ModelCheckpoints too (the first Checkpoint is the trainer's checkpoint_callback).
     interrupt = options.get("interrupt") or {}
