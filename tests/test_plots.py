@@ -170,3 +170,51 @@ def test_error_plot_is_against_the_sequence_length_when_the_runs_differ_in_it(tm
     assert error_plot_name(runs) == "error_vs_seq_len.png"
     assert error_plot_name([runs[0], Run(tmp_path, [], {})]) == "error_by_run.png"
     assert error_plot_name(runs[:1] * 2) == "error_by_run.png"
+
+
+def test_the_attention_map_keeps_each_frame_of_its_first_window_and_flags_hard_steps() -> None:
+    from vo.training.module import attention_map
+
+    nan = np.nan
+    # Two windows of T = 3 (frames 0-2 and 2-4) and a last one shifted back (frames 3-5):
+    # frame 4 keeps the second window's step; frame 5 comes from the third.
+    first = (
+        np.array([0, 1, 2]),
+        np.array([[1.0, 0.0], [0.4, 0.6]]),
+        np.array([[True, False], [True, True]]),
+        np.array([0, 0, 0]),
+    )
+    second = (
+        np.array([2, 3, 4]),
+        np.array([[1.0, 0.0], [0.3, 0.7]]),
+        np.array([[True, False], [True, True]]),
+        np.array([0, 3, 0]),
+    )
+    third = (
+        np.array([3, 4, 5]),
+        np.array([[0.9, 0.1], [0.2, 0.8]]),
+        np.array([[True, True], [True, True]]),
+        np.array([3, 0, 0]),
+    )
+    frames, weights, hard = attention_map([third, first, second])
+    assert frames.tolist() == [1, 2, 3, 4, 5]
+    np.testing.assert_array_equal(
+        weights, [[1.0, nan], [0.4, 0.6], [1.0, nan], [0.3, 0.7], [0.2, 0.8]]
+    )
+    # The hard image at frame 3 spoils the pairs (2, 3) and (3, 4).
+    assert hard.tolist() == [False, False, True, True, False]
+
+
+def test_the_attention_heat_map_draws_the_weights_and_marks_the_hard_steps() -> None:
+    from vo.evaluation.figures import plot_attention
+
+    weights = np.array([[1.0, np.nan], [0.25, 0.75], [0.5, 0.5]])
+    figure = plot_attention(weights, np.array([4, 5, 6]), np.array([False, True, False]))
+    axes = figure.axes[0]
+    (image,) = axes.get_images()
+    shown = image.get_array()
+    np.testing.assert_array_equal(shown.filled(-1), [[1.0, 0.25, 0.5], [-1, 0.75, 0.5]])
+    (marks,) = [line for line in axes.get_lines() if line.get_label() == "hard step"]
+    assert marks.get_xdata().tolist() == [1]
+    with pytest.raises(ValueError, match="expected one flag per step"):
+        plot_attention(weights, np.array([4, 5, 6]), np.array([True]))

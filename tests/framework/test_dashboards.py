@@ -130,6 +130,10 @@ def test_tensorboard_holds_scalars_statistics_and_trajectory_image(sweep: Path, 
     assert [i.step for i in images] == [2]
     assert images[0].encoded_image_string.startswith(b"\x89PNG\r\n\x1a\n")
     assert images[0].width == images[0].height == 600
+    # The temporal attention over the slots, step by step (vo.training.module.attention_map).
+    attention = events.Images("val/attention/02")
+    assert [i.step for i in attention] == [2]
+    assert attention[0].encoded_image_string.startswith(b"\x89PNG\r\n\x1a\n")
 
 
 # wandb --------------------------------------------------------------------------------------

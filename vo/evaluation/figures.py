@@ -100,6 +100,65 @@ def plot_trajectory(
     return figure
 
 
+def plot_attention(
+    weights: np.ndarray, frames: np.ndarray, hard: np.ndarray | None = None, title: str = ""
+) -> Figure:
+    """The temporal attention of a sequence as a heat map: slots against steps.
+
+    Args:
+        weights: ``(S, N)`` each step's weights over the ``N`` memory slots of its window
+            (rows sum to 1 over the valid slots); NaN where a slot was not valid (drawn blank).
+        frames: ``(S,)`` the frame number of each step (the x axis).
+        hard: ``(S,)`` bool, the steps that a hard frame spoils (marked above the map), or
+            ``None``.
+        title: axes title.
+
+    Returns:
+        The figure: slot index up, step along x, weight as colour (0 to the largest weight).
+    """
+    weights = np.asarray(weights, dtype=np.float64)
+    frames = np.asarray(frames)
+    if weights.ndim != 2 or frames.shape != (weights.shape[0],):
+        raise ValueError(
+            f"weights {weights.shape} and frames {frames.shape}: expected (S, N) and (S,)"
+        )
+    if hard is not None and np.shape(hard) != frames.shape:
+        raise ValueError(f"hard {np.shape(hard)}: expected one flag per step {frames.shape}")
+    figure = new_figure(max(6.0, min(24.0, 0.06 * len(frames))), 3.0)
+    axes = figure.add_subplot()
+    top = np.nanmax(weights) if np.isfinite(weights).any() else 1.0
+    image = axes.imshow(
+        np.ma.masked_invalid(weights.T),
+        aspect="auto",
+        origin="lower",
+        interpolation="nearest",
+        vmin=0.0,
+        vmax=top,
+        extent=(-0.5, len(frames) - 0.5, -0.5, weights.shape[1] - 0.5),
+    )
+    figure.colorbar(image, ax=axes, label="temporal weight")
+    if hard is not None and np.any(hard):
+        spots = np.flatnonzero(hard)
+        axes.plot(
+            spots,
+            np.full(len(spots), weights.shape[1] - 0.5),
+            "v",
+            color="red",
+            markersize=4,
+            linestyle="none",
+            label="hard step",
+            clip_on=False,
+        )
+        axes.legend(loc="upper right", fontsize="small")
+    ticks = np.linspace(0, len(frames) - 1, min(len(frames), 8)).round().astype(int)
+    axes.set_xticks(ticks, [str(frames[i]) for i in ticks])
+    axes.set_xlabel("step (frame)")
+    axes.set_ylabel("memory slot")
+    if title:
+        axes.set_title(title)
+    return figure
+
+
 def plot_drift(drifts: KittiDrift | Mapping[str, KittiDrift], against: str = "length") -> Figure:
     """Translation and rotation drift against segment length or speed (paper's Figure 5).
 

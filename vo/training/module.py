@@ -39,7 +39,7 @@ from torch import nn
 from torchmetrics import MeanMetric
 
 from vo.errors import ConfigError, VOError
-from vo.evaluation.figures import plot_trajectory
+from vo.evaluation.figures import plot_attention, plot_trajectory
 from vo.evaluation.hard_steps import sequence_steps
 from vo.evaluation.inference import window_poses
 from vo.evaluation.score_metric import ScoreMetric
@@ -107,6 +107,37 @@ def attention_entropy(weights: torch.Tensor, mask: torch.Tensor) -> torch.Tensor
     """
     w = weights.clamp_min(1e-12)
     return -torch.where(mask.bool(), w * w.log(), torch.zeros_like(w)).sum(-1)
+
+
+def attention_map(
+    windows: list[tuple[np.ndarray, ...]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A sequence's temporal attention, step by step, from its validation windows.
+
+    Each window gives its ``K = T - 1`` steps (frames ``frame_idx[1:]``); a frame that an
+    earlier window already placed keeps that window's step, as the chained trajectory does
+    (`vo.geometry.trajectory.chain_windows`).
+
+    Args:
+        windows: per window ``(frame_idx (T,), weights (K, N), valid (K, N) bool,
+            hard (T,) kind codes)``.
+
+    Returns:
+        ``frames (S,)`` the step frames in order, ``weights (S, N)`` (NaN where a slot was
+        not valid) and ``hard (S,)`` bool: a hard image at either end of the step's pair.
+    """
+    steps: dict[int, tuple[np.ndarray, bool]] = {}
+    for idx, weights, valid, hard in sorted(windows, key=lambda w: int(w[0][0])):
+        flagged = (np.asarray(hard[1:]) > 0) | (np.asarray(hard[:-1]) > 0)
+        shown = np.where(valid, weights, np.nan)
+        for k, frame in enumerate(idx[1:]):
+            steps.setdefault(int(frame), (shown[k], bool(flagged[k])))
+    frames = np.array(sorted(steps))
+    return (
+        frames,
+        np.stack([steps[f][0] for f in frames]),
+        np.array([steps[f][1] for f in frames]),
+    )
 
 
 def memory_statistics(
@@ -181,6 +212,8 @@ class VOModule(L.LightningModule):
         )
         self.skipped_batches = 0
         self._windows: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
+        # Per validation sequence: (frame_idx (T,), weights (K, N), valid (K, N), hard (T,)).
+        self._attention: dict[str, list[tuple[np.ndarray, ...]]] = defaultdict(list)
         self.val_results: dict[str, dict[str, float]] = {}
         # Optimiser step the results belong to, so the final report can reuse them.
         self.val_results_step: int | None = None
@@ -259,9 +292,16 @@ class VOModule(L.LightningModule):
         frames = batch["frame_idx"].cpu().numpy()
         for seq, idx, window in zip(batch["sequence"], frames, poses, strict=True):
             self._windows[seq].append((idx, window))
+        if output.attention is not None:
+            weights = output.attention.detach().float().cpu().numpy()
+            valid = output.memory_mask.cpu().numpy()
+            hard = batch["hard"].cpu().numpy() if "hard" in batch else np.zeros_like(frames)
+            for seq, *parts in zip(batch["sequence"], frames, weights, valid, hard, strict=True):
+                self._attention[seq].append(tuple(parts))
 
     def on_validation_epoch_start(self) -> None:
         self._windows.clear()
+        self._attention.clear()
 
     def _score_sequences(
         self,
@@ -315,6 +355,7 @@ class VOModule(L.LightningModule):
         if self.trainer.sanity_checking:
             # The sanity check sees a few batches, not whole sequences: nothing to score.
             self._windows.clear()
+            self._attention.clear()
             for metric in (*self.val_means.values(), *self.val_scores.values()):
                 metric.reset()
             return
@@ -357,7 +398,9 @@ class VOModule(L.LightningModule):
             self._log_trajectory_figures()
 
     def _log_trajectory_figures(self) -> None:
-        """A top view of each validation sequence (model, baseline, ground truth)."""
+        """A top view of each validation sequence (model, baseline, ground truth) and, with a
+        memory, its temporal attention over the slots (`attention_map`; this process's
+        sequences)."""
         datamodule = self.trainer.datamodule
         motion = datamodule.mean_relative_motion()
         plane = datamodule.source.plot_plane
@@ -367,6 +410,10 @@ class VOModule(L.LightningModule):
                 gt, {"model": est, "constant velocity": base}, plane=plane, title=seq
             )
             log_figure(self.trainer, f"val/trajectory/{seq}", figure, self.global_step)
+        for seq, windows in sorted(self._attention.items()):
+            frames, weights, hard = attention_map(windows)
+            figure = plot_attention(weights, frames, hard, title=f"{seq}: temporal attention")
+            log_figure(self.trainer, f"val/attention/{seq}", figure, self.global_step)
 
     # optimisation --------------------------------------------------------------------
     def configure_optimizers(self) -> dict[str, Any]:
