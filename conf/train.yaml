@@ -52,17 +52,11 @@ val:
 # baseline drift/ATE; the numbers are also written to <run dir>/results.json.
 report: true
 
-# The embedded default is small enough for 2 CPU cores: FlowNetS at an eighth of its
-# channels (the paper's full width is `model.encoder.width=1.0`, see kitti_paper),
-# five-frame windows (paper: 11) of every second frame (conf/data/synthetic.yaml) and 1200
-# steps (trainer/default.yaml): about 3 min 37 s in bf16 on 2 cores. The learning rate is
-# ten times the paper's 1e-4 and halves every 480 steps, so the short run both learns fast
-# and settles. No weight decay (paper: 4e-4, which kitti_paper/tum_paper keep): Adam's L2
-# decay moves a weight by about lr a step wherever the loss gradient is weaker, and at this
-# lr it zeroed whole encoders (the ablation benchmark's room runs, vo.training.callbacks.WeightWatch).
-# Chosen on generator seed 1's scenes (12 sequences, 6 held out; seeds 1-3, README "Quick
-# start"): held-out t_rel 23.9 +- 2.0 % at stride 2 without decay; then 24 training
-# sequences instead of 6 (conf/data/synthetic.yaml: paired ATE -4.2 m [-16.9, 8.4]).
+# The embedded default, small enough for 2 CPU cores: FlowNetS at an eighth of its channels
+# (paper: model.encoder.width=1.0, see kitti_paper), five-frame windows (paper: 11) of every
+# second frame (conf/data/synthetic.yaml), 1200 steps at ten times the paper's lr, halving
+# every 480 steps, no weight decay (paper: 4e-4, which kitti_paper/tum_paper keep).
+# why these defaults: docs/RESULTS.md#choosing-the-embedded-default
 data:
   seq_len: 5
 model:

@@ -21,10 +21,8 @@ lr_monitor: true
 # (vo.training.callbacks.BatchNormFreeze; needs model.encoder.batch_norm). A batch of 4 windows of
 # consecutive frames has statistics unlike the running ones. null: batch statistics
 # throughout (model.encoder.frozen_batch_norm=true freezes from the start instead, as the
-# ablation benchmark's pretrained encoders do). Off by default: the embedded default
-# (from scratch) frozen at step 800 of 1200 was not better on generator seed 1's held-out
-# streets, seeds 1-3 (ATE 13.0 / 14.3 / 19.1 m against 10.9 / 8.5 / 17.5, paired +3.2
-# [-2.6, 9.0]; t_rel 24.4 / 22.3 / 34.1 % against 21.4 / 15.9 / 37.9, +1.9 [-11.0, 14.7]).
+# ablation benchmark's pretrained encoders do). Off by default:
+# docs/RESULTS.md#choosing-the-embedded-default
 freeze_batch_norm_at: null
 # Log weights/<part>_max_abs (encoder, tracker, refiner, attention) every
 # trainer.log_every_n_steps steps and warn when a part's weights have decayed to zero

@@ -19,18 +19,14 @@ log_every_n_steps: 10
 # a CPU with AMX-bf16 (Linux /proc/cpuinfo flags; AVX512-BF16 alone is no faster than
 # float32, vo.training.config.CPU_BF16_FAST), else 32-true; the log says which and why, and the
 # run's config.yaml stores the choice (vo.training.config.select_precision).
-# bf16-auto is the default: on this project's 2-core AMX CPU the embedded default of then
-# (1500 steps of consecutive frames) trained 1.1x faster (251-258 s against 281-284 s a
-# run) and, over seeds 42-44, no worse on held-out t_rel (49.1 +- 5.5 % against
-# 61.5 +- 19.5 % in float32) or ATE (14.5 +- 1.1 m against 18.5 +- 5.9 m); set 32-true for
-# float32 everywhere. Pose vectors and the loss stay float32 (vo.geometry.full_precision).
+# Pose vectors and the loss stay float32 (vo.geometry.lie.full_precision); 32-true for float32
+# everywhere. why bf16-auto: docs/RESULTS.md#precision-and-step-speed
 precision: bf16-auto
 # Clip the global gradient norm (0 or null disables).
 gradient_clip_val: 1.0
-# torch.use_deterministic_algorithms. Off: on the CPU a run is already repeatable for a
-# given seed and thread count (the tests check this, including resume after a kill), and
-# deterministic mode made a CPU training step about 3x slower. Set true on GPUs for
-# bit-identical reruns (at a speed cost).
+# torch.use_deterministic_algorithms. Off: on the CPU a run already repeats for a given seed
+# and thread count (tested, resume after a kill included); true on GPUs for bit-identical
+# reruns, at a cost: docs/RESULTS.md#precision-and-step-speed
 deterministic: false
 # Run one batch of train/val to smoke-test a config.
 fast_dev_run: false

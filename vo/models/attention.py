@@ -16,8 +16,8 @@ observation ``X_t`` ``(B, C, h, w)``.
 - Scales (an extension; 1 is the paper): ``temporal_scale`` and ``channel_scale`` multiply the
   cosines inside their softmaxes. A cosine lies in ``[-1, 1]``, so at scale 1 two slots'
   weights differ at most ``e^2`` times, and memory states that all resemble the guide get
-  nearly equal weights: the street benchmark's full models gave an entropy ratio of 0.999
-  (``val/attention_entropy_ratio``, 1 = the ``average`` ablation).
+  nearly equal weights (``val/attention_entropy_ratio``, 1 = the ``average`` ablation;
+  measured: docs/RESULTS.md#street-attention-and-memory-probes).
 
 Plugins: ``spatial_temporal`` (the paper), ``temporal`` (``beta = 1``, ``X' = X``),
 ``average`` (uniform ``alpha`` over the valid slots, ``beta = 1``): none has learned

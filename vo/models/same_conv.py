@@ -23,11 +23,9 @@ def live_taps(
     meet only the zero padding (likewise for columns). Dropping them, with the padding
     lowered by the rows dropped in front, changes no output and no gradient (theirs is zero
     either way). It matters on the tiny maps of small frames: the ablation benchmark's
-    64x192 frames give 1x3 maps, where two of a 3x3 kernel's three rows meet only padding;
-    cutting them (ConvLSTM gates, refiner fusion, pose heads) took its full model's CPU
-    training step from 119 to 84 ms on a 2-core CPU without AVX-512, and changed nothing on
-    a 2-core AMD EPYC with AVX-512 (74.0 against 74.2 ms; interleaved medians of whole
-    steps, both).
+    64x192 frames give 1x3 maps, where two of a 3x3 kernel's three rows meet only padding
+    (ConvLSTM gates, refiner fusion, pose heads; what it saves:
+    docs/RESULTS.md#precision-and-step-speed).
 
     Args:
         weight: ``(C_out, C_in, k_h, k_w)``.

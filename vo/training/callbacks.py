@@ -430,8 +430,7 @@ class WeightWatch(Callback):
     Adam's coupled L2 decay (``optim.weight_decay``) pulls every weight towards zero by about
     ``lr`` a step wherever the loss gradient is weaker than the decay term. Then the part's
     weights vanish, the network predicts its biases (a constant motion), and the loss still
-    looks plausible: all 18 room runs of an earlier ablation benchmark (lr 1e-3, weight decay
-    4e-4) ended with encoder weights of 1e-15 to 1e-8 and nothing in their logs said so.
+    looks plausible (it happened: docs/RESULTS.md#ablation-benchmark-rooms).
 
     Args:
         threshold: a part whose largest weight is below this is reported as collapsed.

@@ -227,8 +227,8 @@ class VOModule(L.LightningModule):
     def _losses(self, batch: dict[str, Any]) -> tuple[NetworkOutput, dict[str, torch.Tensor]]:
         output = self.net(batch["images"])
         # Targets and loss in float32 under bf16 autocast too: the pose products would run
-        # in bf16 (targets off by 0.3-0.4 %, measured on the room and street windows), and
-        # the network's pose vectors are float32 already (`vo.models.pose_head.regress`).
+        # in bf16 (targets off by tenths of a percent: docs/RESULTS.md#precision-and-step-speed),
+        # and the network's pose vectors are float32 already (`vo.models.pose_head.regress`).
         with full_precision(output.rel.device):
             target_rel, target_abs = targets_from_poses(batch["poses"])
             return output, self.criterion(output, target_rel, target_abs)
