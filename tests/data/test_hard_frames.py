@@ -97,3 +97,16 @@ def test_a_bad_rate_is_named_by_the_config_check(tmp_path: Path) -> None:
     plain = to_plain(compose_train(["data.hard.rate=0.2"], tmp_path))
     validate(plain)
     assert plain["data"]["hard"] == {"rate": 0.2, "kinds": list(KINDS)}
+
+
+def test_an_unknown_kind_is_named_by_the_config_check_before_anything_is_built(
+    tmp_path: Path,
+) -> None:
+    with pytest.raises(ConfigError) as err:
+        validate(to_plain(compose_train(["data.hard.kinds=[blur,smoke]"], tmp_path)))
+    assert str(err.value) == (
+        "data.hard.kinds holds 'smoke' (vo-make-synthetic --hard-kinds); expected kinds among "
+        "occlusion, blur, exposure, textureless, drop"
+    )
+    with pytest.raises(ConfigError, match="expected a node with the keys rate and kinds"):
+        validate(to_plain(compose_train(["+data.hard.rates=0.1"], tmp_path)))

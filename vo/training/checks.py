@@ -151,11 +151,27 @@ def frozen_batch_norm_alone(cfg: Mapping[str, Any]) -> None:
         )
 
 
+def hard_frames_known(cfg: Mapping[str, Any]) -> None:
+    """``data.hard`` names known kinds and keys, checked before anything is built (the
+    synthetic generator checks the same again when it renders).
+
+    Relates ``data.hard.kinds`` with ``data.hard.rate`` and the kinds of
+    `vo.data.synthetic.hard` (an unknown kind lists the known ones).
+    """
+    data = _nested(cfg, "data")
+    if "hard" not in data:
+        return
+    from vo.data.synthetic.hard import HardSettings  # the generator's own rules
+
+    HardSettings.from_config(data["hard"])
+
+
 CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (
     dataset_folder,
     train_windows_alone,
     freezing_needs_batch_norm,
     frozen_batch_norm_alone,
+    hard_frames_known,
 )
 """The cross-field checks `vo.training.config.validate` runs on a resolved config, in order; each
 raises `ConfigError` (`training_priors` runs in `vo.training.config.to_plain`, see above)."""
