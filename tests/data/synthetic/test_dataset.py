@@ -190,3 +190,18 @@ def test_generation_logs_each_sequence_as_it_is_written(
         "synthetic tum sequence synthetic_room_00 (1/2)",
         "synthetic tum sequence synthetic_room_01 (2/2)",
     ]
+
+
+def test_a_worker_of_another_pool_generates_in_its_own_process(
+    tum_set: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    # joblib's loky workers (hydra/launcher=joblib) set a start method that spawned children
+    # cannot set up; the generator then writes the same files without workers.
+    import multiprocessing
+
+    monkeypatch.setattr(multiprocessing, "get_start_method", lambda allow_none=False: "loky")
+    with caplog.at_level("INFO", logger="vo.data.synthetic.dataset"):
+        again = generate(tmp_path / "serial", "tum", 2, FRAMES, SEED, H, W, workers=2)
+    assert "a worker of another process pool" in caplog.text
+    for a in sorted(p for p in tum_set.rglob("*") if p.is_file() and p.name != "manifest.json"):
+        assert a.read_bytes() == (again / a.relative_to(tum_set)).read_bytes(), a

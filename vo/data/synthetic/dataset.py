@@ -70,6 +70,9 @@ MIN_SIZE = 16
 PARALLEL_MIN_FRAMES = 300
 """Datasets with fewer frames in all are generated in one process by default."""
 
+SPAWNABLE = ("fork", "spawn", "forkserver")
+"""Start methods under which this process may spawn the generator's workers."""
+
 
 def manifest(
     layout: str,
@@ -148,6 +151,11 @@ def generate(
     if workers is None:
         # Starting a worker costs about a second: worth it for real datasets only.
         workers = 1 if sequences * frames < PARALLEL_MIN_FRAMES else os.cpu_count() or 1
+    if multiprocessing.get_start_method(allow_none=True) not in (None, *SPAWNABLE):
+        # Inside another library's worker (joblib's loky: hydra/launcher=joblib) the start
+        # method is one a spawned child cannot set up ("cannot find context for 'loky'").
+        log.info("generating in this process: it is a worker of another process pool")
+        workers = 1
     count = min(workers, sequences)
     start = time.perf_counter()
     log.info(
