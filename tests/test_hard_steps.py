@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from tests.commands import run_module, run_train, train_env
 from tests.metrics.drives import random_drive
+from tests.test_scoring import pooled_by_two_processes
 from vo.data.hardframes import KIND_CODES, HardFrames, read_hard_frames
 from vo.errors import VOError
 from vo.evaluation.hard_steps import (
@@ -190,12 +191,7 @@ def test_validation_metric_over_two_processes_splits_to_the_same_bits() -> None:
         steps = sequence_steps(HardFrames(kind, kind * 0.1), n, seq_len=5, stride=1)
         scores.append(score_sequence(gt, est, "se3", steps=steps))
     expected = pool_scores(scores)
-    first, second = ScoreMetric(), ScoreMetric()
-    second.update(scores[2], 2)
-    first.update(scores[0], 0)
-    second.update(scores[1], 1)
-    second.merge_state(first)  # first's states after second's: the order must not matter
-    got = second.pooled()
+    got = pooled_by_two_processes(scores).pooled()
     assert got.split is not None and expected.split is not None
     for group in GROUPS:
         assert got.split[group] == expected.split[group]  # every statistic, bit for bit

@@ -82,22 +82,29 @@ def test_pooling_is_the_devkits_and_evos_over_every_segment_and_frame(drives) ->
     assert reordered.t_rel == devkit.t_rel and reordered.r_rel == devkit.r_rel
 
 
-def test_validation_metric_split_over_processes_pools_to_the_same_bits(drives) -> None:
-    scores = [score_sequence(g, e, "se3", t, 1.0) for g, e, t in drives]
-    expected = pool_scores(scores)
+def pooled_by_two_processes(scores: list) -> ScoreMetric:
+    """Validation's metric holding three sequences' scores as two processes would: one
+    with sequence 0, the other with 2 then 1, the first's states merged after the second's."""
     first, second = ScoreMetric(), ScoreMetric()
     second.update(scores[2], 2)
     first.update(scores[0], 0)
     second.update(scores[1], 1)
     second.merge_state(first)  # first's states after second's: the order must not matter
-    got = second.pooled()
+    return second
+
+
+def test_validation_metric_split_over_processes_pools_to_the_same_bits(drives) -> None:
+    scores = [score_sequence(g, e, "se3", t, 1.0) for g, e, t in drives]
+    expected = pool_scores(scores)
+    metric = pooled_by_two_processes(scores)
+    got = metric.pooled()
     assert got.drift.t_rel == expected.drift.t_rel and got.drift.r_rel == expected.drift.r_rel
     assert got.ate == expected.ate and got.rpe_trans == expected.rpe_trans
     assert (
         got.speed == expected.speed == error_stats(np.concatenate([s.speed_errors for s in scores]))
     )
     assert (got.frames, got.sequences) == (1050, 3)
-    assert float(second.compute()["t_rel"]) == expected.drift.t_rel
+    assert float(metric.compute()["t_rel"]) == expected.drift.t_rel
 
 
 def test_summary_rows_and_sequence_means() -> None:
