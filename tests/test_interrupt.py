@@ -117,7 +117,7 @@ def _interrupt(
         text=True,
         start_new_session=group,
     )
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300  # a loaded 2-core machine starts slowly
     while _logged_step(run_dir) <= PERIOD and proc.poll() is None:
         assert time.monotonic() < deadline, "the training did not get going"
         time.sleep(0.02)

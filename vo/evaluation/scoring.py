@@ -261,7 +261,7 @@ def finite_rows(
     """`summary_row` records with NaN as ``None``: JSON has no NaN (a sequence too short for
     drift segments, an empty step group). What ``results.json`` holds."""
     return {
-        seq: {k: None if v is None else finite(v) for k, v in row.items()}
+        seq: {k: v if v is None or math.isfinite(v) else None for k, v in row.items()}
         for seq, row in rows.items()
     }
 
