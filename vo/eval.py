@@ -204,6 +204,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     if datamodule.streamed and not asked:
         log.info("data=%s is read in order: running it frame by frame", data_cfg["name"])
     streaming = asked or datamodule.streamed
+    if plain["probe"] == "shuffled_memory":
+        shuffled_batches(datamodule, split, plain["batch_size"], streaming)
     # Traced only for a recording: a plain evaluation copies nothing of the memory's work.
     net = TracedNetwork(module.net) if viewer else module.net
     net.probe = probe_setting(plain["probe"])
@@ -294,6 +296,35 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     print(f"Outputs: {run_dir}")
     return metrics
+
+
+def shuffled_batches(datamodule: VODataModule, split: str, batch_size: int, streamed: bool) -> None:
+    """``probe=shuffled_memory`` reads another window's memory in the same batch: refuse,
+    before any sequence runs, an evaluation with a batch of one window anywhere.
+
+    Raises:
+        ConfigError: streaming (one window at a time), or a sequence whose last batch holds
+            a single window, naming it and the batch sizes that work.
+    """
+    if streamed:
+        raise ConfigError(
+            "probe=shuffled_memory reads another window's memory of the same batch; a streamed "
+            "evaluation (streaming, carry_state, a video) has one: evaluate in windows"
+        )
+    counts = {
+        seq.name: len(ranges)
+        for seq, ranges in zip(
+            datamodule.sequences(split), datamodule.dataset(split).sequence_ranges(), strict=True
+        )
+    }
+    single = {name: n for name, n in counts.items() if n % batch_size == 1 or n < 2}
+    if single:
+        sizes = [b for b in range(2, 17) if all(n % b != 1 for n in counts.values())]
+        raise ConfigError(
+            f"probe=shuffled_memory with batch_size={batch_size}: a batch of one window in "
+            f"{', '.join(f'{k} ({v} windows)' for k, v in single.items())} has no other window "
+            f"to read; set batch_size to one of {sizes or 'none up to 16'}"
+        )
 
 
 def hard_kinds(seq: ImageSequence, frame_idx: np.ndarray) -> np.ndarray | None:

@@ -68,3 +68,28 @@ def test_an_unknown_probe_names_the_choices_and_writes_nothing(
     assert "no_memory: the memory slots" in proc.stderr
     # Only Hydra's log of the failed start: no result of an evaluation.
     assert [p.name for p in out.iterdir()] == ["eval.log"]
+
+
+@pytest.mark.slow
+def test_shuffled_memory_needs_batches_of_two_windows_or_more(
+    checkpoints: tuple[list[Path], dict[str, str]], tmp_path: Path
+) -> None:
+    ckpts, env = checkpoints
+    base = [f"ckpt_path={ckpts[0]}", "probe=shuffled_memory", "progress=false", "plots=false"]
+    # The tiny sequences have 8 windows: a batch of 7 leaves one window alone.
+    proc = run_module(
+        "vo.eval", [*base, "batch_size=7", f"hydra.run.dir={tmp_path / 'a'}"], env, False
+    )
+    assert proc.returncode == 2
+    assert "probe=shuffled_memory with batch_size=7: a batch of one window in 02 (8 windows)" in (
+        proc.stderr
+    )
+    assert "set batch_size to one of [2, 3, 4, 5, 6, 8," in proc.stderr
+    proc = run_module(
+        "vo.eval", [*base, "streaming=true", f"hydra.run.dir={tmp_path / 'b'}"], env, False
+    )
+    assert proc.returncode == 2 and "evaluate in windows" in proc.stderr
+    plain = evaluate(ckpts[0], tmp_path / "plain", env)
+    shuffled = evaluate(ckpts[0], tmp_path / "shuffled", env, "probe=shuffled_memory")
+    assert shuffled["probe"] == "shuffled_memory"
+    assert shuffled["pooled"]["ate_rmse"] != plain["pooled"]["ate_rmse"]
