@@ -173,6 +173,8 @@ def test_error_plot_is_against_the_sequence_length_when_the_runs_differ_in_it(tm
 
 
 def test_the_attention_map_keeps_each_frame_of_its_first_window_and_flags_hard_steps() -> None:
+    from vo.data.hardframes import HardFrames
+    from vo.evaluation.hard_steps import sequence_steps
     from vo.training.module import attention_map
 
     nan = np.nan
@@ -182,21 +184,20 @@ def test_the_attention_map_keeps_each_frame_of_its_first_window_and_flags_hard_s
         np.array([0, 1, 2]),
         np.array([[1.0, 0.0], [0.4, 0.6]]),
         np.array([[True, False], [True, True]]),
-        np.array([0, 0, 0]),
     )
     second = (
         np.array([2, 3, 4]),
         np.array([[1.0, 0.0], [0.3, 0.7]]),
         np.array([[True, False], [True, True]]),
-        np.array([0, 3, 0]),
     )
     third = (
         np.array([3, 4, 5]),
         np.array([[0.9, 0.1], [0.2, 0.8]]),
         np.array([[True, True], [True, True]]),
-        np.array([3, 0, 0]),
     )
-    frames, weights, hard = attention_map([third, first, second])
+    kind = np.array([0, 0, 0, 3, 0, 0])  # an exposure failure at frame 3
+    steps = sequence_steps(HardFrames(kind, kind * 0.25), 6, seq_len=3, stride=1)
+    frames, weights, hard = attention_map([third, first, second], steps, stride=1)
     assert frames.tolist() == [1, 2, 3, 4, 5]
     np.testing.assert_array_equal(
         weights, [[1.0, nan], [0.4, 0.6], [1.0, nan], [0.3, 0.7], [0.2, 0.8]]

@@ -40,7 +40,7 @@ from torchmetrics import MeanMetric
 
 from vo.errors import ConfigError, VOError
 from vo.evaluation.figures import plot_attention, plot_trajectory
-from vo.evaluation.hard_steps import sequence_steps
+from vo.evaluation.hard_steps import HARD, sequence_steps
 from vo.evaluation.inference import window_poses
 from vo.evaluation.score_metric import ScoreMetric
 from vo.evaluation.scoring import POOLED, baseline_trajectory, score_sequence, summary_row
@@ -110,7 +110,7 @@ def attention_entropy(weights: torch.Tensor, mask: torch.Tensor) -> torch.Tensor
 
 
 def attention_map(
-    windows: list[tuple[np.ndarray, ...]],
+    windows: list[tuple[np.ndarray, np.ndarray, np.ndarray]], steps: np.ndarray, stride: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A sequence's temporal attention, step by step, from its validation windows.
 
@@ -119,25 +119,22 @@ def attention_map(
     (`vo.geometry.trajectory.chain_windows`).
 
     Args:
-        windows: per window ``(frame_idx (T,), weights (K, N), valid (K, N) bool,
-            hard (T,) kind codes)``.
+        windows: per window ``(frame_idx (T,), weights (K, N), valid (K, N) bool)``.
+        steps: ``(M - 1,)`` the sequence's step groups (`vo.evaluation.hard_steps.sequence_steps`,
+            the scores' definition of a hard step).
+        stride: the frame stride (step ``j`` ends on frame ``(j + 1) * stride``).
 
     Returns:
         ``frames (S,)`` the step frames in order, ``weights (S, N)`` (NaN where a slot was
-        not valid) and ``hard (S,)`` bool: a hard image at either end of the step's pair.
+        not valid) and ``hard (S,)`` bool: the step is in the ``hard`` group.
     """
-    steps: dict[int, tuple[np.ndarray, bool]] = {}
-    for idx, weights, valid, hard in sorted(windows, key=lambda w: int(w[0][0])):
-        flagged = (np.asarray(hard[1:]) > 0) | (np.asarray(hard[:-1]) > 0)
+    placed: dict[int, np.ndarray] = {}
+    for idx, weights, valid in sorted(windows, key=lambda w: int(w[0][0])):
         shown = np.where(valid, weights, np.nan)
         for k, frame in enumerate(idx[1:]):
-            steps.setdefault(int(frame), (shown[k], bool(flagged[k])))
-    frames = np.array(sorted(steps))
-    return (
-        frames,
-        np.stack([steps[f][0] for f in frames]),
-        np.array([steps[f][1] for f in frames]),
-    )
+            placed.setdefault(int(frame), shown[k])
+    frames = np.array(sorted(placed))
+    return frames, np.stack([placed[f] for f in frames]), steps[frames // stride - 1] == HARD
 
 
 def memory_statistics(
@@ -212,8 +209,10 @@ class VOModule(L.LightningModule):
         )
         self.skipped_batches = 0
         self._windows: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
-        # Per validation sequence: (frame_idx (T,), weights (K, N), valid (K, N), hard (T,)).
+        # Per validation sequence: (frame_idx (T,), weights (K, N), valid (K, N)), and its
+        # step groups from the scoring (the attention map marks the same hard steps).
         self._attention: dict[str, list[tuple[np.ndarray, ...]]] = defaultdict(list)
+        self._steps: dict[str, np.ndarray] = {}
         self.val_results: dict[str, dict[str, float]] = {}
         # Optimiser step the results belong to, so the final report can reuse them.
         self.val_results_step: int | None = None
@@ -295,8 +294,7 @@ class VOModule(L.LightningModule):
         if output.attention is not None:
             weights = output.attention.detach().float().cpu().numpy()
             valid = output.memory_mask.cpu().numpy()
-            hard = batch["hard"].cpu().numpy() if "hard" in batch else np.zeros_like(frames)
-            for seq, *parts in zip(batch["sequence"], frames, weights, valid, hard, strict=True):
+            for seq, *parts in zip(batch["sequence"], frames, weights, valid, strict=True):
                 self._attention[seq].append(tuple(parts))
 
     def on_validation_epoch_start(self) -> None:
@@ -332,6 +330,7 @@ class VOModule(L.LightningModule):
             steps = sequence_steps(
                 sequence.hard, len(sequence), datamodule.seq_len, datamodule.stride
             )
+            self._steps[seq] = steps
             scores = {
                 name: score_sequence(
                     gt,
@@ -411,7 +410,9 @@ class VOModule(L.LightningModule):
             )
             log_figure(self.trainer, f"val/trajectory/{seq}", figure, self.global_step)
         for seq, windows in sorted(self._attention.items()):
-            frames, weights, hard = attention_map(windows)
+            frames, weights, hard = attention_map(
+                windows, self._steps[seq], self.trainer.datamodule.stride
+            )
             figure = plot_attention(weights, frames, hard, title=f"{seq}: temporal attention")
             log_figure(self.trainer, f"val/attention/{seq}", figure, self.global_step)
 
