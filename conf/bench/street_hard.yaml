@@ -8,7 +8,7 @@ defaults:
   - street
 data:
   hard:
-    # Fraction of the frames that are hard, in [0, 1]. Chosen so that tracking-only's
-    # hard-step RPE is at least twice its clean-step RPE: docs/RESULTS.md#memory-and-hard-frames-issue-26
+    # Fraction of the frames that are hard, in [0, 1]; set before any run, not tuned. What it
+    # does to tracking-only's hard steps: docs/RESULTS.md#memory-and-hard-frames-issue-26
     rate: 0.15
 bench: street_hard

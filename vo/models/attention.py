@@ -23,8 +23,8 @@ Plugins: ``spatial_temporal`` (the paper), ``temporal`` (``beta = 1``, ``X' = X`
 ``average`` (uniform ``alpha`` over the valid slots, ``beta = 1``): none has learned
 parameters. ``learned`` (an extension, issue 26) compares learned projections instead: the
 guide is the refiner's ConvLSTM output and the slots are the tracker's, two networks whose
-feature spaces nothing aligns, so their raw cosine carries no trained meaning (on the street
-benchmark it gave an entropy ratio of 0.999). ``learned`` maps the guide by a 1x1 conv
+feature spaces nothing aligns, so their raw cosine carries no trained meaning
+(docs/RESULTS.md#memory-and-hard-frames-issue-26). ``learned`` maps the guide by a 1x1 conv
 ``W_q`` and every slot by a 1x1 conv ``W_k`` to ``key_channels`` channels and takes
 ``alpha_i = softmax_i (s * cos(W_q O, W_k m_i))`` with a learned temperature ``s``
 (``s = exp(log_scale)``, starting at ``init_scale``); ``M' = sum_i alpha_i m_i`` and

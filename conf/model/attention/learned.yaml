@@ -2,7 +2,7 @@
 # are mapped by 1x1 convs (query, key) and the temporal weights are a softmax of their cosines
 # times a learned temperature; M' is the weighted sum of the slots, X' = X (no channel weights).
 # The paper's raw cosine compares the refiner's features with the tracker's, which nothing
-# aligns: on the street benchmark it gave uniform weights (entropy ratio 0.999).
+# aligns (measured: docs/RESULTS.md#memory-and-hard-frames-issue-26).
 name: learned
 # Channels of the query and key projections.
 key_channels: 64
