@@ -88,9 +88,6 @@ FORMATS = ("auto", *POSE_FORMATS.names())
 FRAMES_READ = 64
 """Frames read at a time for the recording's images (bounds the memory they take)."""
 
-NO_PROBE = "none"
-"""The ``probe`` value that runs the model as trained."""
-
 
 def data_overrides(overrides: Sequence[str]) -> set[str]:
     """Top-level data keys set on the command line (Hydra's task overrides): ``{"seq_len"}``
@@ -146,16 +143,7 @@ def _eval_settings(plain: Mapping[str, Any]) -> None:
     for key in ("carry_state", "streaming", "plots", "progress"):
         if not isinstance(plain[key], bool):
             raise ConfigError(f"{key}={plain[key]!r}: expected true or false")
-    probe_setting(plain["probe"])
-
-
-def probe_setting(value: Any) -> str | None:
-    """The probe of the ``probe`` key: ``None`` for ``none`` (the model as trained).
-
-    Raises:
-        ConfigError: neither ``none`` nor a probe of `vo.models.probes.PROBES`.
-    """
-    return None if value == NO_PROBE else check_probe(value)
+    check_probe(plain["probe"])
 
 
 def network_frames(
@@ -208,7 +196,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         shuffled_batches(datamodule, split, plain["batch_size"], streaming)
     # Traced only for a recording: a plain evaluation copies nothing of the memory's work.
     net = TracedNetwork(module.net) if viewer else module.net
-    net.probe = probe_setting(plain["probe"])
+    net.probe = plain["probe"]
     stream = StreamingVO(net, datamodule.seq_len, plain["carry_state"]) if streaming else None
     per_seq: dict[str, dict[str, Any]] = {}
     scored: dict[str, tuple[np.ndarray, scoring.SequenceScore]] = {}

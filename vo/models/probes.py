@@ -36,15 +36,23 @@ PROBES: dict[str, str] = {
 """Probe names and what each replaces."""
 
 
+AS_TRAINED = "none"
+"""The name of no probe in a config (``vo.eval``'s ``probe=none``), the same as ``None``."""
+
+
 def check_probe(name: str | None) -> str | None:
-    """``name`` itself if it is ``None`` or a probe of `PROBES`.
+    """``name`` itself if it is a probe of `PROBES`; ``None`` for ``None`` or `AS_TRAINED`.
 
     Raises:
         ConfigError: any other value, listing the choices.
     """
-    if name is None or (isinstance(name, str) and name in PROBES):
+    if name is None or name == AS_TRAINED:
+        return None
+    if isinstance(name, str) and name in PROBES:
         return name
-    choices = "; ".join(f"{key}: {text}" for key, text in PROBES.items())
+    choices = "; ".join(
+        f"{key}: {text}" for key, text in {AS_TRAINED: "as trained", **PROBES}.items()
+    )
     raise ConfigError(f"probe={name!r}: expected null (the model as trained) or one of {choices}")
 
 
