@@ -1,5 +1,5 @@
 """Design extensions of issue 26: learned attention, a refiner without its own recurrence,
-observation dropout. Each is off in the paper's configuration."""
+observation dropout, a residual refiner. Each is off in the paper's configuration."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from scipy.spatial.transform import Rotation
 
 from tests.models.compose import compose_model
 from tests.models.test_attention import B, C, N, hand_temporal, inputs
@@ -94,6 +95,7 @@ def test_the_network_builder_gives_the_learned_attention_the_trackers_channels()
 def test_the_papers_refiner_settings_are_the_defaults() -> None:
     cfg = compose_model(TINY)["refiner"]
     assert cfg["recurrent"] is True and cfg["observation_dropout"] == 0.0
+    assert cfg["residual"] is False
     assert ATTENTIONS.get("learned").factory is LearnedAttention
 
 
@@ -142,6 +144,7 @@ def test_observation_dropout_zeroes_the_drawn_steps_in_training_only() -> None:
         ({"observation_dropout": 1.0}, "observation_dropout=1.0"),
         ({"observation_dropout": -0.1}, "observation_dropout=-0.1"),
         ({"recurrent": 1}, "recurrent=1"),
+        ({"residual": "yes"}, "residual='yes'"),
     ],
 )
 def test_bad_refiner_settings_are_refused(kwargs: dict, message: str) -> None:
@@ -157,4 +160,69 @@ def test_the_learned_drop_variant_changes_only_attention_and_dropout(tmp_path: P
     assert drop.model.memory == full.model.memory and drop.model.tracker == full.model.tracker
     assert {k: v for k, v in drop.model.refiner.items() if k != "observation_dropout"} == {
         k: v for k, v in full.model.refiner.items() if k != "observation_dropout"
+    }
+
+
+def scipy_pose(rotvec: np.ndarray, t: np.ndarray) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = Rotation.from_rotvec(rotvec).as_matrix(), t
+    return pose
+
+
+def test_a_residual_refiner_composes_its_correction_onto_the_trackers_pose() -> None:
+    rng = np.random.default_rng(5)
+    b, k = 2, 3
+    tracked = np.stack(
+        [scipy_pose(rng.normal(0, 0.3, 3), rng.normal(0, 2, 3)) for _ in range(b * k)]
+    ).reshape(b, k, 4, 4)
+    correction = np.array([0.1, -0.2, 0.3, 0.02, -0.01, 0.03])
+    outputs = torch.randn(b, k, 8, 3, 4, dtype=torch.float64)
+    residual, paper = refiner(residual=True), refiner()
+    for ref in (residual, paper):
+        with torch.no_grad():  # the head outputs `correction` whatever it sees
+            ref.head.fc.weight.zero_()
+            ref.head.fc.bias.copy_(torch.from_numpy(correction))
+    poses = torch.from_numpy(tracked).requires_grad_()
+    refined = residual.absolute(outputs, poses)
+    step = scipy_pose(correction[3:], correction[:3])
+    expected = np.array(
+        [
+            np.r_[(p @ step)[:3, 3], Rotation.from_matrix((p @ step)[:3, :3]).as_rotvec()]
+            for p in tracked.reshape(-1, 4, 4)
+        ]
+    ).reshape(b, k, 6)
+    np.testing.assert_allclose(refined.detach().numpy(), expected, rtol=1e-9, atol=1e-12)
+    # The tracker's pose enters detached: the global loss trains the refiner, not the tracker.
+    refined.sum().backward()
+    assert poses.grad is None and residual.head.fc.bias.grad is not None
+    # The paper's refiner regresses the absolute pose itself.
+    np.testing.assert_allclose(
+        paper.absolute(outputs, poses).detach().numpy(), np.broadcast_to(correction, (b, k, 6))
+    )
+
+
+def test_a_residual_network_with_a_zero_correction_gives_its_trackers_poses() -> None:
+    torch.manual_seed(4)
+    net = tiny_net("parallax", "spatial_temporal", ["model.refiner.residual=true"], seq_len=5)
+    net.eval()
+    with torch.no_grad():
+        net.refiner.head.fc.weight.zero_()
+        net.refiner.head.fc.bias.zero_()
+        images = torch.randn(2, 5, 3, 64, 64)
+        refined = net(images).abs
+        net.probe = "integrated"
+        integrated = net(images).abs
+    torch.testing.assert_close(refined, integrated, rtol=0, atol=1e-6)
+    assert refined.abs().max() > 1e-3  # not trivially zero: the tracker's own motion
+
+
+def test_the_residual_variant_changes_only_the_refiners_output(tmp_path: Path) -> None:
+    full = compose_train(["variant=full"], tmp_path)
+    residual = compose_train(["variant=residual"], tmp_path)
+    assert residual.variant == "residual" and residual.model.refiner.residual is True
+    assert {k: v for k, v in residual.model.items() if k != "refiner"} == {
+        k: v for k, v in full.model.items() if k != "refiner"
+    }
+    assert {k: v for k, v in residual.model.refiner.items() if k != "residual"} == {
+        k: v for k, v in full.model.refiner.items() if k != "residual"
     }

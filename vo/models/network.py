@@ -9,7 +9,8 @@ Per step ``t`` (frame pair ``(I_{t-1}, I_t)``) of a stream:
    (on ``P_{0,t}`` detached); storing comes before reading, so the buffer is never empty;
 4. attention guided by ``O^A_{t-1}`` (``O_t`` at the first step) gives ``M'_t`` and ``X'_t``;
 5. refining: ``O^A_t, H^A_t = U^A(fuse([M'_t, X'_t]), H^A_{t-1})`` and the absolute pose of
-   frame ``t`` in the stream's first frame.
+   frame ``t`` in the stream's first frame (with ``model.refiner.residual`` the head's
+   output is a correction composed onto the tracker's ``P_{0,t}``).
 
 Memory scope (``model.memory.scope``, `vo.models.memory`): with ``window`` (the paper's
 reading) step 3 runs for all steps of a call before steps 4-5 of any, so every view of a
@@ -355,7 +356,7 @@ class BeyondTrackingNet(nn.Module):
             stores.append(store)
             refined.append(guide)
         with record_function("vo.refiner"):
-            absolute = self.refiner.head(torch.stack(refined, 1).flatten(0, 1)).unflatten(0, (b, k))
+            absolute = self.refiner.absolute(torch.stack(refined, 1), tracked.poses)
         out = RefineOutput(
             absolute, torch.stack(masks, 1), torch.stack(stores, 1), memory, refiner_state, guide
         )

@@ -6,6 +6,7 @@ import torch
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
+from vo.geometry.lie import full_precision, pose_to_vec, vec_to_pose
 from vo.models.convlstm import ConvLSTMCell, LSTMState
 from vo.models.init import LEAKY_SLOPE, init_conv
 from vo.models.pose_head import PoseHead
@@ -14,6 +15,9 @@ from vo.models.same_conv import SameConv2d
 
 class Refiner(nn.Module):
     """``[M', X']`` -> two 3x3 convs -> ConvLSTM ``U^A`` -> pose head -> absolute pose.
+
+    A step runs in two parts so that the network can batch the head over a call's steps:
+    `recur` (the recurrent part) per step, then `absolute` on all steps' outputs.
 
     The ConvLSTM's hidden state carries the refined results to the next step; its output
     ``O^A_t`` guides the next step's attention, so it has the memory's channel count. The
@@ -39,6 +43,12 @@ class Refiner(nn.Module):
             ``no_observation`` probe does at every step); 0 is the paper. The refiner must
             then take that step's motion from the memory (with window scope also from the
             states of later frames). Evaluation never drops.
+        residual: the head's output is a correction of the tracker's accumulated pose (an
+            extension, issue 26): the refined pose is ``P_{0,t} exp(head)``, the correction
+            in the frame's own coordinates, instead of the head's output itself (the paper).
+            The refiner then starts from the tracker's estimate and has only to learn what
+            the memory and the observation change. The tracker's pose enters detached, so
+            the tracker trains on the same loss as without a refiner.
     """
 
     def __init__(
@@ -50,10 +60,12 @@ class Refiner(nn.Module):
         head_channels: int = 128,
         recurrent: bool = True,
         observation_dropout: float = 0.0,
+        residual: bool = False,
     ) -> None:
         super().__init__()
-        if not isinstance(recurrent, bool):
-            raise ConfigError(f"model.refiner.recurrent={recurrent!r}: expected true or false")
+        for key, flag in (("recurrent", recurrent), ("residual", residual)):
+            if not isinstance(flag, bool):
+                raise ConfigError(f"model.refiner.{key}={flag!r}: expected true or false")
         p = observation_dropout
         if not isinstance(p, int | float) or isinstance(p, bool) or not 0 <= p < 1:
             raise ConfigError(
@@ -61,6 +73,7 @@ class Refiner(nn.Module):
                 "(0: the paper, no dropout)"
             )
         self.recurrent = recurrent
+        self.residual = residual
         self.observation_dropout = float(p)
         fused = memory_channels if fusion_channels is None else fusion_channels
         if not isinstance(fused, int) or isinstance(fused, bool) or fused < 1:
@@ -96,10 +109,11 @@ class Refiner(nn.Module):
         # No rescaling by 1 / (1 - p): the refiner is never shown a kept map at another scale.
         return observations * keep[..., None, None, None].to(observations.dtype)
 
-    def forward(
+    def recur(
         self, memory: Tensor, observation: Tensor, state: LSTMState | None = None
-    ) -> tuple[Tensor, Tensor, LSTMState]:
-        """One refining step.
+    ) -> LSTMState:
+        """The recurrent part of a step, without the pose head (`absolute` runs it once on all
+        steps of a call).
 
         Args:
             memory: ``(B, memory_channels, h, w)`` selected memory ``M'_t``.
@@ -107,24 +121,28 @@ class Refiner(nn.Module):
             state: ``(h, c)`` of ``U^A`` at the previous step, zeros when ``None``.
 
         Returns:
-            ``O^A_t (B, memory_channels, h, w)``, the absolute pose 6-vector ``(B, 6)`` of the
-            current frame in the stream's first frame, and the new state.
-        """
-        h, c = self.recur(memory, observation, state)
-        return h, self.head(h), (h, c)
-
-    def recur(
-        self, memory: Tensor, observation: Tensor, state: LSTMState | None = None
-    ) -> LSTMState:
-        """The recurrent part of a step, without the pose head (the network runs the head once
-        on all steps of a call).
-
-        Args:
-            memory, observation, state: as in `forward`.
-
-        Returns:
             ``(h, c)`` of ``U^A``; ``h`` is ``O^A_t``.
         """
         return self.cell(
             self.fuse(torch.cat((memory, observation), 1)), state if self.recurrent else None
         )
+
+    def absolute(self, outputs: Tensor, tracked: Tensor) -> Tensor:
+        """The refined absolute poses of ``K`` steps.
+
+        Args:
+            outputs: ``(B, K, memory_channels, h, w)`` the steps' ``O^A_t``.
+            tracked: ``(B, K, 4, 4)`` the tracker's accumulated poses ``P_{0,t}`` of the same
+                steps in the stream's first frame (used only with ``residual``).
+
+        Returns:
+            ``(B, K, 6)`` pose 6-vectors ``[t (m), w (rad)]`` of the frames in the stream's
+            first frame: the head's output, or with ``residual`` ``P_{0,t} exp(head)``.
+        """
+        b, k = outputs.shape[:2]
+        head = self.head(outputs.flatten(0, 1)).unflatten(0, (b, k))
+        if not self.residual:
+            return head
+        # Composed in float32 even under autocast, as the tracker integrates its poses.
+        with full_precision(head.device):
+            return pose_to_vec(tracked.detach().to(head.dtype) @ vec_to_pose(head))
