@@ -28,6 +28,6 @@ refiner:
   # Training only: probability in [0, 1) that a step's observation is zeroed per window, so the
   # refiner must take that step's motion from the memory (0: the paper; issue 26).
   observation_dropout: 0.0
-  # The head's output corrects the tracker's accumulated pose, P_0t exp(head), instead of
-  # being the absolute pose itself (false: the paper; issue 26).
-  residual: false
+  # What the pose head gives: absolute (the paper: the frame's pose), residual (a correction
+  # of the tracker's accumulated pose) or step_residual (of each tracker step; issue 26).
+  output: absolute

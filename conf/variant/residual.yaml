@@ -1,6 +1,6 @@
 # @package _global_
 # Not the paper's (issue 26): the full model whose refiner corrects the tracker's accumulated
-# pose instead of regressing the absolute pose anew (model.refiner.residual), so that it
+# pose instead of regressing the absolute pose anew (model.refiner.output=residual), so that it
 # starts from tracking's estimate and learns only what the memory and the observation add.
 # Compare it with `full` and `tracking` under the probes (vo.models.probes).
 defaults:
@@ -8,5 +8,5 @@ defaults:
   - override /model/attention: spatial_temporal
 model:
   refiner:
-    residual: true
+    output: residual
 variant: residual

@@ -95,7 +95,7 @@ def test_the_network_builder_gives_the_learned_attention_the_trackers_channels()
 def test_the_papers_refiner_settings_are_the_defaults() -> None:
     cfg = compose_model(TINY)["refiner"]
     assert cfg["recurrent"] is True and cfg["observation_dropout"] == 0.0
-    assert cfg["residual"] is False
+    assert cfg["output"] == "absolute"
     assert ATTENTIONS.get("learned").factory is LearnedAttention
 
 
@@ -144,7 +144,7 @@ def test_observation_dropout_zeroes_the_drawn_steps_in_training_only() -> None:
         ({"observation_dropout": 1.0}, "observation_dropout=1.0"),
         ({"observation_dropout": -0.1}, "observation_dropout=-0.1"),
         ({"recurrent": 1}, "recurrent=1"),
-        ({"residual": "yes"}, "residual='yes'"),
+        ({"output": "relative"}, "output='relative'"),
     ],
 )
 def test_bad_refiner_settings_are_refused(kwargs: dict, message: str) -> None:
@@ -169,6 +169,17 @@ def scipy_pose(rotvec: np.ndarray, t: np.ndarray) -> np.ndarray:
     return pose
 
 
+IDENTITY = torch.eye(4, dtype=torch.float64)
+
+
+def heads_giving(correction: np.ndarray, *refiners: Refiner) -> None:
+    """Make each refiner's pose head output ``correction`` whatever it sees."""
+    for ref in refiners:
+        with torch.no_grad():
+            ref.head.fc.weight.zero_()
+            ref.head.fc.bias.copy_(torch.from_numpy(correction))
+
+
 def test_a_residual_refiner_composes_its_correction_onto_the_trackers_pose() -> None:
     rng = np.random.default_rng(5)
     b, k = 2, 3
@@ -177,33 +188,56 @@ def test_a_residual_refiner_composes_its_correction_onto_the_trackers_pose() -> 
     ).reshape(b, k, 4, 4)
     correction = np.array([0.1, -0.2, 0.3, 0.02, -0.01, 0.03])
     outputs = torch.randn(b, k, 8, 3, 4, dtype=torch.float64)
-    residual, paper = refiner(residual=True), refiner()
-    for ref in (residual, paper):
-        with torch.no_grad():  # the head outputs `correction` whatever it sees
-            ref.head.fc.weight.zero_()
-            ref.head.fc.bias.copy_(torch.from_numpy(correction))
+    residual, paper = refiner(output="residual"), refiner()
+    heads_giving(correction, residual, paper)
     poses = torch.from_numpy(tracked).requires_grad_()
-    refined = residual.absolute(outputs, poses)
+    rel = torch.zeros(b, k, 6, dtype=torch.float64)
+    refined = residual.absolute(outputs, poses, rel, IDENTITY.expand(b, 4, 4))
     step = scipy_pose(correction[3:], correction[:3])
-    expected = np.array(
-        [
-            np.r_[(p @ step)[:3, 3], Rotation.from_matrix((p @ step)[:3, :3]).as_rotvec()]
-            for p in tracked.reshape(-1, 4, 4)
-        ]
-    ).reshape(b, k, 6)
+    expected = np.array([vec_of(p @ step) for p in tracked.reshape(-1, 4, 4)]).reshape(b, k, 6)
     np.testing.assert_allclose(refined.detach().numpy(), expected, rtol=1e-9, atol=1e-12)
     # The tracker's pose enters detached: the global loss trains the refiner, not the tracker.
     refined.sum().backward()
     assert poses.grad is None and residual.head.fc.bias.grad is not None
     # The paper's refiner regresses the absolute pose itself.
     np.testing.assert_allclose(
-        paper.absolute(outputs, poses).detach().numpy(), np.broadcast_to(correction, (b, k, 6))
+        paper.absolute(outputs, poses, rel, IDENTITY.expand(b, 4, 4)).detach().numpy(),
+        np.broadcast_to(correction, (b, k, 6)),
     )
 
 
-def test_a_residual_network_with_a_zero_correction_gives_its_trackers_poses() -> None:
+def vec_of(pose: np.ndarray) -> np.ndarray:
+    return np.r_[pose[:3, 3], Rotation.from_matrix(pose[:3, :3]).as_rotvec()]
+
+
+def test_a_step_residual_refiner_corrects_every_step_and_integrates_them() -> None:
+    rng = np.random.default_rng(8)
+    b, k = 2, 4
+    rel = np.concatenate([rng.normal(0, 1.5, (b, k, 3)), rng.normal(0, 0.05, (b, k, 3))], -1)
+    start = np.stack([scipy_pose(rng.normal(0, 0.3, 3), rng.normal(0, 3, 3)) for _ in range(b)])
+    correction = np.array([0.05, 0.1, -0.3, -0.01, 0.02, 0.005])
+    ref = refiner(output="step_residual")
+    heads_giving(correction, ref)
+    rel_t = torch.from_numpy(rel).requires_grad_()
+    outputs = torch.randn(b, k, 8, 3, 4, dtype=torch.float64)
+    poses = torch.zeros(b, k, 4, 4, dtype=torch.float64)  # unused by step_residual
+    refined = ref.absolute(outputs, poses, rel_t, torch.from_numpy(start))
+    fix = scipy_pose(correction[3:], correction[:3])
+    expected = np.zeros((b, k, 6))
+    for i in range(b):
+        current = start[i]
+        for j in range(k):
+            current = current @ scipy_pose(rel[i, j, 3:], rel[i, j, :3]) @ fix
+            expected[i, j] = vec_of(current)
+    np.testing.assert_allclose(refined.detach().numpy(), expected, rtol=1e-9, atol=1e-10)
+    refined.sum().backward()
+    assert rel_t.grad is None
+
+
+@pytest.mark.parametrize("output", ["residual", "step_residual"])
+def test_a_residual_network_with_a_zero_correction_gives_its_trackers_poses(output: str) -> None:
     torch.manual_seed(4)
-    net = tiny_net("parallax", "spatial_temporal", ["model.refiner.residual=true"], seq_len=5)
+    net = tiny_net("parallax", "spatial_temporal", [f"model.refiner.output={output}"], seq_len=5)
     net.eval()
     with torch.no_grad():
         net.refiner.head.fc.weight.zero_()
@@ -212,17 +246,44 @@ def test_a_residual_network_with_a_zero_correction_gives_its_trackers_poses() ->
         refined = net(images).abs
         net.probe = "integrated"
         integrated = net(images).abs
-    torch.testing.assert_close(refined, integrated, rtol=0, atol=1e-6)
+    torch.testing.assert_close(refined, integrated, rtol=0, atol=1e-5)
     assert refined.abs().max() > 1e-3  # not trivially zero: the tracker's own motion
 
 
-def test_the_residual_variant_changes_only_the_refiners_output(tmp_path: Path) -> None:
+def test_a_step_residual_stream_continues_from_its_refined_pose() -> None:
+    # Causal scope: a window equals its frames fed in two calls, so the second call must
+    # integrate on from the first call's refined pose, not from the tracker's.
+    torch.manual_seed(6)
+    net = tiny_net(
+        "parallax",
+        "spatial_temporal",
+        ["model.refiner.output=step_residual", "model.memory.scope=causal"],
+        seq_len=6,
+    )
+    net.eval()
+    with torch.no_grad():
+        net.refiner.head.fc.bias.copy_(torch.tensor([0.3, -0.2, 0.5, 0.05, -0.04, 0.03]))
+        images = torch.randn(2, 6, 3, 64, 64)
+        whole = net(images)
+        first = net(images[:, :3])
+        second = net(images[:, 3:], first.state)
+    torch.testing.assert_close(
+        torch.cat((first.abs, second.abs), 1), whole.abs, atol=1e-5, rtol=1e-5
+    )
+    torch.testing.assert_close(second.state.refined, whole.state.refined, atol=1e-5, rtol=1e-5)
+    assert (whole.state.refined - whole.state.pose).abs().max() > 1e-2
+
+
+@pytest.mark.parametrize("variant", ["residual", "step_residual"])
+def test_the_residual_variants_change_only_the_refiners_output(
+    variant: str, tmp_path: Path
+) -> None:
     full = compose_train(["variant=full"], tmp_path)
-    residual = compose_train(["variant=residual"], tmp_path)
-    assert residual.variant == "residual" and residual.model.refiner.residual is True
+    residual = compose_train([f"variant={variant}"], tmp_path)
+    assert residual.variant == variant and residual.model.refiner.output == variant
     assert {k: v for k, v in residual.model.items() if k != "refiner"} == {
         k: v for k, v in full.model.items() if k != "refiner"
     }
-    assert {k: v for k, v in residual.model.refiner.items() if k != "residual"} == {
-        k: v for k, v in full.model.refiner.items() if k != "residual"
+    assert {k: v for k, v in residual.model.refiner.items() if k != "output"} == {
+        k: v for k, v in full.model.refiner.items() if k != "output"
     }

@@ -9,8 +9,8 @@ Per step ``t`` (frame pair ``(I_{t-1}, I_t)``) of a stream:
    (on ``P_{0,t}`` detached); storing comes before reading, so the buffer is never empty;
 4. attention guided by ``O^A_{t-1}`` (``O_t`` at the first step) gives ``M'_t`` and ``X'_t``;
 5. refining: ``O^A_t, H^A_t = U^A(fuse([M'_t, X'_t]), H^A_{t-1})`` and the absolute pose of
-   frame ``t`` in the stream's first frame (with ``model.refiner.residual`` the head's
-   output is a correction composed onto the tracker's ``P_{0,t}``).
+   frame ``t`` in the stream's first frame (``model.refiner.output``: the head's output is
+   that pose, the paper, or a correction of the tracker's pose or of its step).
 
 Memory scope (``model.memory.scope``, `vo.models.memory`): with ``window`` (the paper's
 reading) step 3 runs for all steps of a call before steps 4-5 of any, so every view of a
@@ -87,6 +87,9 @@ class NetworkState:
         refiner: refining ConvLSTM ``(h, c)``, or ``None`` (first step, or no refiner).
         memory: the buffer, or ``None`` (first step, or no memory).
         guide: ``(B, C, h, w)`` last refined output ``O^A_{t-1}``, or ``None``.
+        refined: ``(B, 4, 4)`` refined pose of the last frame in the stream's first frame,
+            or ``None`` (first step, or no refiner): where ``model.refiner.output=
+            step_residual`` integrates on from.
     """
 
     last_image: Tensor
@@ -95,6 +98,7 @@ class NetworkState:
     refiner: LSTMState | None = None
     memory: MemoryState | None = None
     guide: Tensor | None = None
+    refined: Tensor | None = None
 
     def detach(self) -> NetworkState:
         """The same state cut from the autograd graph (truncated backpropagation, inference)."""
@@ -109,6 +113,7 @@ class NetworkState:
             refiner=cut(self.refiner),
             memory=None if self.memory is None else self.memory.detach(),
             guide=None if self.guide is None else self.guide.detach(),
+            refined=None if self.refined is None else self.refined.detach(),
         )
 
 
@@ -356,7 +361,10 @@ class BeyondTrackingNet(nn.Module):
             stores.append(store)
             refined.append(guide)
         with record_function("vo.refiner"):
-            absolute = self.refiner.absolute(torch.stack(refined, 1), tracked.poses)
+            start = state.pose if state.refined is None else state.refined
+            absolute = self.refiner.absolute(
+                torch.stack(refined, 1), tracked.poses, tracked.rel, start
+            )
         out = RefineOutput(
             absolute, torch.stack(masks, 1), torch.stack(stores, 1), memory, refiner_state, guide
         )
@@ -393,6 +401,8 @@ class BeyondTrackingNet(nn.Module):
             return output, []
         refined, attended = self.refine(features, tracked, state)
         new.memory, new.refiner, new.guide = refined.memory, refined.state, refined.guide
+        with full_precision(refined.abs.device):
+            new.refined = vec_to_pose(refined.abs[:, -1])
 
         def stacked(values: list[Tensor | None]) -> Tensor | None:
             return None if values[0] is None else torch.stack(values, 1)  # type: ignore[arg-type]

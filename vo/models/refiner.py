@@ -6,11 +6,14 @@ import torch
 from torch import Tensor, nn
 
 from vo.errors import ConfigError
-from vo.geometry.lie import full_precision, pose_to_vec, vec_to_pose
+from vo.geometry.lie import full_precision, integrate, pose_to_vec, vec_to_pose
 from vo.models.convlstm import ConvLSTMCell, LSTMState
 from vo.models.init import LEAKY_SLOPE, init_conv
 from vo.models.pose_head import PoseHead
 from vo.models.same_conv import SameConv2d
+
+OUTPUTS = ("absolute", "residual", "step_residual")
+"""What the refiner's pose head gives (`Refiner`'s ``output``); ``absolute`` is the paper's."""
 
 
 class Refiner(nn.Module):
@@ -43,12 +46,15 @@ class Refiner(nn.Module):
             ``no_observation`` probe does at every step); 0 is the paper. The refiner must
             then take that step's motion from the memory (with window scope also from the
             states of later frames). Evaluation never drops.
-        residual: the head's output is a correction of the tracker's accumulated pose (an
-            extension, issue 26): the refined pose is ``P_{0,t} exp(head)``, the correction
-            in the frame's own coordinates, instead of the head's output itself (the paper).
-            The refiner then starts from the tracker's estimate and has only to learn what
-            the memory and the observation change. The tracker's pose enters detached, so
-            the tracker trains on the same loss as without a refiner.
+        output: what the head's 6-vector is (`OUTPUTS`). ``absolute`` (the paper): the
+            pose of the frame in the stream's first frame. The others are extensions (issue
+            26) in which the refiner starts from the tracker's estimate and learns only what
+            the memory and the observation change: ``residual``, a correction of the
+            tracker's accumulated pose, ``P_{0,t} exp(head_t)``; ``step_residual``, a
+            correction of each step's relative pose, integrated:
+            ``start prod_i (rel_i exp(head_i))``, so that fixing one failed step leaves the
+            others' corrections alone. The tracker's poses enter detached, so the tracker
+            trains on the same loss as without a refiner.
     """
 
     def __init__(
@@ -60,12 +66,13 @@ class Refiner(nn.Module):
         head_channels: int = 128,
         recurrent: bool = True,
         observation_dropout: float = 0.0,
-        residual: bool = False,
+        output: str = "absolute",
     ) -> None:
         super().__init__()
-        for key, flag in (("recurrent", recurrent), ("residual", residual)):
-            if not isinstance(flag, bool):
-                raise ConfigError(f"model.refiner.{key}={flag!r}: expected true or false")
+        if not isinstance(recurrent, bool):
+            raise ConfigError(f"model.refiner.recurrent={recurrent!r}: expected true or false")
+        if output not in OUTPUTS:
+            raise ConfigError(f"model.refiner.output={output!r}: expected one of {list(OUTPUTS)}")
         p = observation_dropout
         if not isinstance(p, int | float) or isinstance(p, bool) or not 0 <= p < 1:
             raise ConfigError(
@@ -73,7 +80,7 @@ class Refiner(nn.Module):
                 "(0: the paper, no dropout)"
             )
         self.recurrent = recurrent
-        self.residual = residual
+        self.output = output
         self.observation_dropout = float(p)
         fused = memory_channels if fusion_channels is None else fusion_channels
         if not isinstance(fused, int) or isinstance(fused, bool) or fused < 1:
@@ -127,22 +134,29 @@ class Refiner(nn.Module):
             self.fuse(torch.cat((memory, observation), 1)), state if self.recurrent else None
         )
 
-    def absolute(self, outputs: Tensor, tracked: Tensor) -> Tensor:
+    def absolute(self, outputs: Tensor, poses: Tensor, rel: Tensor, start: Tensor) -> Tensor:
         """The refined absolute poses of ``K`` steps.
 
         Args:
             outputs: ``(B, K, memory_channels, h, w)`` the steps' ``O^A_t``.
-            tracked: ``(B, K, 4, 4)`` the tracker's accumulated poses ``P_{0,t}`` of the same
-                steps in the stream's first frame (used only with ``residual``).
+            poses: ``(B, K, 4, 4)`` the tracker's accumulated poses ``P_{0,t}`` of the same
+                steps in the stream's first frame (used by ``residual``).
+            rel: ``(B, K, 6)`` the tracker's relative poses of the steps (``step_residual``).
+            start: ``(B, 4, 4)`` the refined pose of the frame before the first step in the
+                stream's first frame (``step_residual`` integrates from it).
 
         Returns:
             ``(B, K, 6)`` pose 6-vectors ``[t (m), w (rad)]`` of the frames in the stream's
-            first frame: the head's output, or with ``residual`` ``P_{0,t} exp(head)``.
+            first frame (``output`` says how the head's output makes them).
         """
         b, k = outputs.shape[:2]
         head = self.head(outputs.flatten(0, 1)).unflatten(0, (b, k))
-        if not self.residual:
+        if self.output == "absolute":
             return head
         # Composed in float32 even under autocast, as the tracker integrates its poses.
         with full_precision(head.device):
-            return pose_to_vec(tracked.detach().to(head.dtype) @ vec_to_pose(head))
+            correction = vec_to_pose(head)
+            if self.output == "residual":
+                return pose_to_vec(poses.detach().to(head.dtype) @ correction)
+            steps = vec_to_pose(rel.detach().to(head.dtype)) @ correction
+            return pose_to_vec(integrate(steps, start.detach().to(head.dtype)))
