@@ -94,6 +94,27 @@ def hard_step_mask(kind: np.ndarray, frame_idx: np.ndarray) -> np.ndarray:
     return seen[:-1] | seen[1:] | (np.diff(drops) > 0)
 
 
+
+def step_kinds(kind: np.ndarray, frame_idx: np.ndarray) -> np.ndarray:
+    """The kind that makes each step hard (`hard_step_mask`'s rule), 0 for a step that is not.
+
+    Args:
+        kind: ``(N,)`` kind codes of every frame of the sequence (0: clean).
+        frame_idx: ``(M,)`` increasing indices of the used frames, ``M >= 2``.
+
+    Returns:
+        ``(M - 1,)`` int64 kind codes (`vo.data.hardframes.KIND_CODES`): the earlier frame's
+        image kind, else the later frame's, else ``drop`` for a drop in the gap; 0 where
+        `hard_step_mask` is false, so ``step_kinds(...) > 0`` is that mask.
+    """
+    hard = hard_step_mask(kind, frame_idx)
+    kind = np.asarray(kind, dtype=np.int64).reshape(-1)
+    frame_idx = np.asarray(frame_idx, dtype=np.int64).reshape(-1)
+    image = np.where(kind == DROP, CLEAN_FRAME, kind)[frame_idx]
+    codes = np.where(image[:-1] != CLEAN_FRAME, image[:-1], image[1:])
+    codes = np.where(codes == CLEAN_FRAME, DROP, codes)
+    return np.where(hard, codes, CLEAN_FRAME).astype(np.int64)
+
 def step_groups(
     kind: np.ndarray, frame_idx: np.ndarray, starts: np.ndarray, seq_len: int
 ) -> np.ndarray:
