@@ -79,14 +79,16 @@ def test_the_errors_by_kind_are_the_hand_placed_ones(tmp_path: Path) -> None:
     assert errors["not hard"].trans.rmse == pytest.approx(0, abs=1e-12)
     assert errors["blur"].rot.rmse == pytest.approx(0, abs=1e-9)
     assert math.isnan(errors["occlusion"].trans.rmse)
-    proc = run_python(["tools/hard_kinds.py", "--data", data, f"hand={run},{run}"])
+    proc = run_python(["tools/hard_kinds.py", "--data", data, "--column", "a=b", run, run])
     assert proc.returncode == 0, proc.stderr
-    assert "| hand | 0.000 / 0.00 (6) | nan / nan (0) | 0.212 / 0.00 (2) |" in proc.stdout
+    assert "| a=b | 0.000 / 0.00 (6) | nan / nan (0) | 0.212 / 0.00 (2) |" in proc.stdout
 
 
 def test_a_trajectory_that_does_not_fit_the_dataset_is_named(tmp_path: Path) -> None:
     data, run = hand_made(tmp_path, est_frames=8)
     with pytest.raises(DataError, match=r"00_est.txt.*8 poses .* 10 frames of sequence 00"):
         kind_errors(run, data)
-    proc = run_python(["tools/hard_kinds.py", "--data", data, "no-runs"])
-    assert proc.returncode == 2 and "expected LABEL=RUN" in proc.stderr
+    proc = run_python(["tools/hard_kinds.py", "--data", data, "--column", "no-runs"])
+    assert proc.returncode == 2 and "a label and at least one run folder" in proc.stderr
+    proc = run_python(["tools/hard_kinds.py", "--data", data, "--column", "x", tmp_path / "none"])
+    assert proc.returncode == 2 and "none/config.yaml: missing" in proc.stderr

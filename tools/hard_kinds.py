@@ -1,5 +1,5 @@
-"""``python tools/hard_kinds.py --data DATASET LABEL=RUN,... ...``: the 1-frame RPE by hard-frame
-kind (`vo.results.kinds`)."""
+"""``python tools/hard_kinds.py --data DATASET --column LABEL RUN... ...``: the 1-frame RPE
+by hard-frame kind (`vo.results.kinds`)."""
 
 from __future__ import annotations
 

@@ -1,16 +1,17 @@
 """The 1-frame RPE of runs' held-out trajectories by the kind of hard frame that makes each
 step hard (issue 26): which failures tracking suffers from and which ones the memory fixes.
 
-    python tools/hard_kinds.py --data <dataset folder> full=<run>,<run> tracking=<run>,<run>
+    python tools/hard_kinds.py --data <dataset folder> --column full <run> <run> \
+        --column tracking <run> <run>
 
 ``--data`` is the KITTI-layout dataset the runs were scored on (for a synthetic hard set
 the generated folder, ``<data.root>_hard<rate>``, which holds ``sequences/<seq>/
-hard_frames.txt``); each ``LABEL=RUN[,RUN...]`` names a column of ``python -m vo.train`` run
-folders (their ``trajectories/<seq>_est.txt`` and ``_gt.txt``, their ``data.stride``). A
+hard_frames.txt``); each ``--column LABEL RUN [RUN ...]`` names a row of ``python -m vo.train``
+run folders (their ``trajectories/<seq>_est.txt`` and ``_gt.txt``, their ``data.stride``). A
 step's kind is `vo.evaluation.hard_steps.step_kinds`'; steps of no kind are ``not hard``
 (after-hard and clean together). Each cell is the RMSE over a run's steps of that kind, the
 translation error (m) and the rotation error (deg) as the scores' `rpe_hard_*`, averaged
-over the column's runs, with the number of steps of the first run.
+over the row's runs, with the number of steps of the first run.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 import yaml
 
 from vo.data.hardframes import KINDS, find_hard_frames
-from vo.errors import ConfigError, DataError, VOError, report_error
+from vo.errors import DataError, VOError, report_error
 from vo.evaluation.hard_steps import StepErrors, step_kinds
 from vo.geometry.posefile import read_kitti_poses
 from vo.metrics.rpe import pairs_by_frames, relative_errors
@@ -107,22 +108,23 @@ def kind_table(columns: dict[str, list[Path]], data: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def parse_column(spec: str) -> tuple[str, list[Path]]:
-    """``LABEL=RUN[,RUN...]`` -> ``(label, runs)``."""
-    label, sep, runs = spec.partition("=")
-    if not sep or not label or not runs:
-        raise ConfigError(f"column {spec!r}: expected LABEL=RUN[,RUN...]")
-    return label, [Path(r) for r in runs.split(",")]
-
-
 def main(argv: list[str] | None = None) -> int:
     """``tools/hard_kinds.py`` command line: prints the table; returns the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, required=True, help="the KITTI-layout dataset")
-    parser.add_argument("columns", nargs="+", help="LABEL=RUN[,RUN...] (vo.train run folders)")
+    parser.add_argument(
+        "--column",
+        nargs="+",
+        action="append",
+        required=True,
+        metavar="LABEL RUN",
+        help="a row: its label, then vo.train run folders (repeatable)",
+    )
     args = parser.parse_args(argv)
+    if any(len(column) < 2 for column in args.column):
+        parser.error("--column needs a label and at least one run folder")
     try:
-        columns = dict(parse_column(spec) for spec in args.columns)
+        columns = {label: [Path(run) for run in runs] for label, *runs in args.column}
         print(kind_table(columns, args.data), end="")
     except VOError as err:
         return report_error(err)
