@@ -94,7 +94,6 @@ def hard_step_mask(kind: np.ndarray, frame_idx: np.ndarray) -> np.ndarray:
     return seen[:-1] | seen[1:] | (np.diff(drops) > 0)
 
 
-
 def step_kinds(kind: np.ndarray, frame_idx: np.ndarray) -> np.ndarray:
     """The kind that makes each step hard (`hard_step_mask`'s rule), 0 for a step that is not.
 
@@ -114,6 +113,7 @@ def step_kinds(kind: np.ndarray, frame_idx: np.ndarray) -> np.ndarray:
     codes = np.where(image[:-1] != CLEAN_FRAME, image[:-1], image[1:])
     codes = np.where(codes == CLEAN_FRAME, DROP, codes)
     return np.where(hard, codes, CLEAN_FRAME).astype(np.int64)
+
 
 def step_groups(
     kind: np.ndarray, frame_idx: np.ndarray, starts: np.ndarray, seq_len: int
