@@ -8,7 +8,8 @@ defaults:
   - street
 data:
   hard:
-    # Fraction of the frames that are hard, in [0, 1]; set before any run, not tuned. What it
-    # does to tracking-only's hard steps: docs/RESULTS.md#memory-and-hard-frames-issue-26
+    # Fraction of the frames that are hard, in [0, 1]; set before any run and checked on the
+    # validation streets (data.seed=1), not tuned on the reported ones. What it does to
+    # tracking-only's hard steps: docs/RESULTS.md#memory-and-hard-frames-issue-26
     rate: 0.15
 bench: street_hard
