@@ -88,8 +88,8 @@ class NetworkState:
         memory: the buffer, or ``None`` (first step, or no memory).
         guide: ``(B, C, h, w)`` last refined output ``O^A_{t-1}``, or ``None``.
         refined: ``(B, 4, 4)`` refined pose of the last frame in the stream's first frame,
-            or ``None`` (first step, or no refiner): where ``model.refiner.output=
-            step_residual`` integrates on from.
+            where ``model.refiner.output=step_residual`` integrates on from; ``None`` before
+            the first step and for the other outputs, which do not need it.
     """
 
     last_image: Tensor
@@ -401,8 +401,9 @@ class BeyondTrackingNet(nn.Module):
             return output, []
         refined, attended = self.refine(features, tracked, state)
         new.memory, new.refiner, new.guide = refined.memory, refined.state, refined.guide
-        with full_precision(refined.abs.device):
-            new.refined = vec_to_pose(refined.abs[:, -1])
+        if self.refiner.output == "step_residual":
+            with full_precision(refined.abs.device):
+                new.refined = vec_to_pose(refined.abs[:, -1])
 
         def stacked(values: list[Tensor | None]) -> Tensor | None:
             return None if values[0] is None else torch.stack(values, 1)  # type: ignore[arg-type]
