@@ -192,12 +192,16 @@ def sequence_steps(hard: HardFrames | None, frames: int, seq_len: int, stride: i
     return step_groups(hard.kind, frame_idx, evaluation_starts(frames, seq_len, stride), seq_len)
 
 
-def split_errors(groups: np.ndarray, trans: np.ndarray, rot: np.ndarray) -> dict[str, StepErrors]:
+def split_errors(
+    groups: np.ndarray, trans: np.ndarray, rot: np.ndarray, names: tuple[str, ...] = GROUPS
+) -> dict[str, StepErrors]:
     """The 1-frame RPE of each group (`GROUPS` order).
 
     Args:
         groups: ``(S,)`` group codes (`step_groups`, concatenated over sequences for a pool).
         trans, rot: ``(S,)`` the same steps' translation (m) and rotation (deg) errors.
+        names: the name of each code, in code order (`GROUPS`; `vo.results.kinds` splits by
+            `step_kinds`' codes instead).
 
     Returns:
         ``{group: StepErrors}``; statistics of the sorted errors (`error_stats`), so a pool
@@ -211,5 +215,5 @@ def split_errors(groups: np.ndarray, trans: np.ndarray, rot: np.ndarray) -> dict
         )
     return {
         name: StepErrors(error_stats(trans[groups == code]), error_stats(rot[groups == code]))
-        for code, name in enumerate(GROUPS)
+        for code, name in enumerate(names)
     }

@@ -25,10 +25,9 @@ import yaml
 
 from vo.data.hardframes import KINDS, find_hard_frames
 from vo.errors import DataError, VOError, report_error
-from vo.evaluation.hard_steps import StepErrors, step_kinds
+from vo.evaluation.hard_steps import StepErrors, split_errors, step_kinds
 from vo.geometry.posefile import read_kitti_poses
 from vo.metrics.rpe import pairs_by_frames, relative_errors
-from vo.metrics.stats import error_stats
 
 NOT_HARD = "not hard"
 """The column of the steps that no hard frame spoils."""
@@ -83,11 +82,7 @@ def kind_errors(run: Path, data: Path) -> dict[str, StepErrors]:
         codes.append(kinds)
         trans.append(t)
         rot.append(r)
-    code, t, r = np.concatenate(codes), np.concatenate(trans), np.concatenate(rot)
-    return {
-        name: StepErrors(error_stats(t[code == c]), error_stats(r[code == c]))
-        for c, name in enumerate(COLUMNS)
-    }
+    return split_errors(np.concatenate(codes), np.concatenate(trans), np.concatenate(rot), COLUMNS)
 
 
 def kind_table(columns: dict[str, list[Path]], data: Path) -> str:
